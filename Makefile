@@ -1,0 +1,41 @@
+# Two commands on a fresh machine:
+#   make demo   install into .venv and run `diffuseloco demo` on the shipped checkpoint
+#   make test   install into .venv and run lint + the whole test suite (what CI runs)
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: install system-deps demo test lint format bench clean
+
+$(STAMP): pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	# torch==2.13.0 is pinned in pyproject (a CPU wheel on this machine); never let it float.
+	$(PY) -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+# Debian packages for offscreen rendering (video) and the headless-browser test of the web page.
+system-deps:
+	bash scripts/install_system_deps.sh
+
+demo: install
+	$(VENV)/bin/diffuseloco demo
+
+lint: install
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: install
+	$(VENV)/bin/ruff check --fix .
+	$(VENV)/bin/ruff format .
+
+test: install system-deps lint
+	$(PY) -m pytest
+
+bench: install
+	$(PY) bench/inference.py --json bench/results/inference.json
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache

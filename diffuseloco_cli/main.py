@@ -1,0 +1,73 @@
+"""The `diffuseloco` command line: one entry point, one subcommand per job.
+
+Run `diffuseloco --help`. Each package registers its own subcommands through a `register(subparsers)`
+function in its `cli` module; heavy imports (torch, mujoco, onnxruntime, zenoh) happen inside the
+command functions, so `--help` stays fast and a server install never imports torch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import os
+import sys
+from collections.abc import Sequence
+
+from protocol.version import PACKAGE_VERSION, PROTOCOL_VERSION
+
+# Packages that contribute subcommands, in the order `--help` lists them.
+_COMMAND_MODULES: tuple[str, ...] = (
+    "sim.cli",  # collect, eval
+    "trainer.cli",  # train, export
+    "server.cli",  # serve
+    "robot_client.cli",  # robot, record, demo
+    "diffuseloco_cli.bench_cmd",  # bench
+)
+
+
+def _version(_: argparse.Namespace) -> int:
+    print(f"diffuseloco {PACKAGE_VERSION} (protocol {PROTOCOL_VERSION})")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="diffuseloco",
+        description="DiffuseLoco: diffusion-policy locomotion control service for a Unitree Go1.",
+    )
+    parser.add_argument(
+        "--log-level",
+        default=os.environ.get("DIFFUSELOCO_LOG_LEVEL", "INFO"),
+        help="logging level (env DIFFUSELOCO_LOG_LEVEL)",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    version = sub.add_parser("version", help="print the package and protocol versions")
+    version.set_defaults(func=_version)
+    for module_name in _COMMAND_MODULES:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            # A package not yet present must not break the other commands.
+            if exc.name and module_name.startswith(exc.name):
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=getattr(logging, str(args.log_level).upper(), logging.INFO),
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,133 @@
+"""Open Zenoh sessions from a typed config. zenoh is imported lazily: protocol stays light.
+
+    with open_session(ZenohConfig(mode="peer", listen=("tcp/127.0.0.1:7447",))) as session:
+        ...
+
+Security (TLS endpoints, user/password, access control) is zenoh's own: point `config_file` at a
+zenoh JSON5 file (see deploy/zenoh/); the flags here are applied on top of it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any
+
+ZENOH_MODES = ("peer", "client", "router")
+
+
+@dataclass(frozen=True)
+class ZenohConfig:
+    """How to join the Zenoh network. Defaults: a peer with multicast scouting off."""
+
+    mode: str = "peer"
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    multicast_scouting: bool = False
+    config_file: str | None = None
+    # Extra `insert_json5` overrides: key path -> JSON value (e.g. {"timestamping/enabled": true}).
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.mode not in ZENOH_MODES:
+            raise ValueError(f"`mode` must be one of {ZENOH_MODES}. Got {self.mode!r}.")
+        for name in ("connect", "listen"):
+            for endpoint in getattr(self, name):
+                if not isinstance(endpoint, str) or "/" not in endpoint:
+                    raise ValueError(
+                        f"`{name}` endpoints look like 'tcp/127.0.0.1:7447'. Got {endpoint!r}."
+                    )
+        if self.config_file is not None and not os.path.isfile(self.config_file):
+            raise ValueError(f"`config_file` does not exist: {self.config_file!r}.")
+
+    @classmethod
+    def from_strings(
+        cls,
+        mode: str = "peer",
+        connect: str | None = None,
+        listen: str | None = None,
+        config_file: str | None = None,
+        multicast_scouting: bool = False,
+    ) -> ZenohConfig:
+        """Build from CLI/env strings; endpoints are comma-separated."""
+
+        def split(value: str | None) -> tuple[str, ...]:
+            return tuple(e.strip() for e in (value or "").split(",") if e.strip())
+
+        return cls(
+            mode=mode,
+            connect=split(connect),
+            listen=split(listen),
+            config_file=config_file or None,
+            multicast_scouting=multicast_scouting,
+        )
+
+    def to_zenoh(self) -> Any:
+        """The `zenoh.Config` this describes."""
+        import zenoh
+
+        conf = zenoh.Config.from_file(self.config_file) if self.config_file else zenoh.Config()
+        conf.insert_json5("mode", json.dumps(self.mode))
+        if self.connect:
+            conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        if self.listen:
+            conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        conf.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
+        for key, value in self.overrides.items():
+            conf.insert_json5(key, json.dumps(value))
+        return conf
+
+
+def add_zenoh_arguments(parser: Any) -> None:
+    """The `--zenoh-*` flags shared by `serve`, `robot`, `record` and `eval --via zenoh`."""
+    env = os.environ.get
+    parser.add_argument(
+        "--zenoh-mode",
+        default=env("DIFFUSELOCO_ZENOH_MODE", "peer"),
+        choices=("peer", "client"),
+        help="zenoh session mode (env DIFFUSELOCO_ZENOH_MODE)",
+    )
+    parser.add_argument(
+        "--zenoh-connect",
+        default=env("DIFFUSELOCO_ZENOH_CONNECT", ""),
+        help="comma-separated endpoints to connect to, e.g. tcp/127.0.0.1:7447 (env DIFFUSELOCO_ZENOH_CONNECT)",
+    )
+    parser.add_argument(
+        "--zenoh-listen",
+        default=env("DIFFUSELOCO_ZENOH_LISTEN", ""),
+        help="comma-separated endpoints to listen on (env DIFFUSELOCO_ZENOH_LISTEN)",
+    )
+    parser.add_argument(
+        "--zenoh-config",
+        default=env("DIFFUSELOCO_ZENOH_CONFIG", "") or None,
+        help="zenoh JSON5 config file for TLS, user/password, access control (env DIFFUSELOCO_ZENOH_CONFIG)",
+    )
+    parser.add_argument(
+        "--zenoh-prefix",
+        default=env("DIFFUSELOCO_ZENOH_PREFIX", "diffuseloco"),
+        help="key-expression prefix of every channel (env DIFFUSELOCO_ZENOH_PREFIX)",
+    )
+
+
+def zenoh_config_from_args(args: Any) -> ZenohConfig:
+    return ZenohConfig.from_strings(
+        mode=args.zenoh_mode,
+        connect=args.zenoh_connect,
+        listen=args.zenoh_listen,
+        config_file=args.zenoh_config,
+    )
+
+
+@contextmanager
+def open_session(config: ZenohConfig) -> Iterator[Any]:
+    """A zenoh session for the duration of the `with` block, closed on exit."""
+    import zenoh
+
+    session = zenoh.open(config.to_zenoh())
+    try:
+        yield session
+    finally:
+        session.close()
