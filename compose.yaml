@@ -1,0 +1,171 @@
+# diffuseloco: Zenoh router + inference server (control surface on :8000) + one simulated Go1.
+#
+#   cp .env.example .env            # then set DIFFUSELOCO_API_TOKEN in .env
+#   docker compose up --build       # control page: http://localhost:8000/
+#   docker compose --profile fleet up --scale fleet=4    # + 4 robots named after their hostnames
+#   docker compose --profile rest up                     # + a router with zenoh's REST API on :8001
+#   docker compose -f compose.yaml -f deploy/compose.gpu.yaml up --build   # CUDA inference
+#
+# Every service joins the router by endpoint (multicast scouting is off everywhere: it does not
+# cross Docker networks). The server and robots read their settings from DIFFUSELOCO_* variables,
+# the same ones `diffuseloco serve|robot --help` names. See deploy/README.md.
+name: diffuseloco
+
+x-zenoh-client: &zenoh-client
+  DIFFUSELOCO_ZENOH_MODE: client
+  DIFFUSELOCO_ZENOH_CONNECT: ${DIFFUSELOCO_ZENOH_CONNECT:-tcp/router:7447}
+  # A zenoh JSON5 file for TLS / user-password (e.g. /etc/diffuseloco/zenoh/client-tls.json5).
+  DIFFUSELOCO_ZENOH_CONFIG: ${DIFFUSELOCO_ZENOH_CONFIG:-}
+  DIFFUSELOCO_ZENOH_PREFIX: ${DIFFUSELOCO_ZENOH_PREFIX:-diffuseloco}
+  DIFFUSELOCO_LOG_LEVEL: ${DIFFUSELOCO_LOG_LEVEL:-INFO}
+
+x-app: &app
+  image: ${DIFFUSELOCO_IMAGE:-diffuseloco:latest}
+  build:
+    context: .
+    target: runtime
+    args:
+      WITH_VIDEO: ${DIFFUSELOCO_WITH_VIDEO:-0}
+      APP_UID: ${DIFFUSELOCO_UID:-10001}
+      APP_GID: ${DIFFUSELOCO_GID:-10001}
+  init: true
+  restart: unless-stopped
+  stop_grace_period: 10s
+  security_opt:
+    - no-new-privileges:true
+  cap_drop:
+    - ALL
+  logging:
+    driver: json-file
+    options:
+      max-size: 10m
+      max-file: "3"
+
+x-robot: &robot
+  <<: *app
+  depends_on:
+    router:
+      condition: service_healthy
+    server:
+      condition: service_healthy
+  # Healthy while the robot holds its liveliness token on the router (the robot id is the same
+  # DIFFUSELOCO_ROBOT_ID the robot uses; `auto` means the container's hostname).
+  healthcheck:
+    test:
+      - CMD
+      - python
+      - -c
+      - |
+        import os, socket, sys
+        from protocol.keys import KeySpace
+        from protocol.session import ZenohConfig, open_session
+        rid = os.environ.get("DIFFUSELOCO_ROBOT_ID") or "auto"
+        rid = socket.gethostname() if rid == "auto" else rid
+        cfg = ZenohConfig.from_strings(mode="client", connect=os.environ["DIFFUSELOCO_ZENOH_CONNECT"], config_file=os.environ.get("DIFFUSELOCO_ZENOH_CONFIG") or None)
+        with open_session(cfg) as s:
+            key = KeySpace(os.environ.get("DIFFUSELOCO_ZENOH_PREFIX") or "diffuseloco").robot_alive(rid)
+            sys.exit(0 if any(r.ok for r in s.liveliness().get(key, timeout=3.0)) else 1)
+    interval: 30s
+    timeout: 10s
+    retries: 3
+    start_period: 60s
+    start_interval: 5s
+
+services:
+  router:
+    image: eclipse/zenoh:1.10.2
+    # The image's entrypoint runs `zenohd "$@"`.
+    command: ["-c", "/etc/zenoh/${ZENOH_ROUTER_CONFIG:-router.json5}"]
+    restart: unless-stopped
+    init: true
+    environment:
+      RUST_LOG: ${ZENOH_LOG:-info}
+    volumes:
+      - ./deploy/zenoh:/etc/zenoh:ro
+    ports:
+      - "${ZENOH_PORT:-7447}:7447/tcp"
+    healthcheck:
+      # TCP check with the image's busybox nc (the router image is Alpine-based).
+      test: ["CMD-SHELL", "nc -z 127.0.0.1 7447 || nc -z ::1 7447"]
+      interval: 10s
+      timeout: 3s
+      retries: 5
+      start_period: 10s
+      start_interval: 1s
+
+  server:
+    <<: *app
+    command: ["serve"]
+    environment:
+      <<: *zenoh-client
+      DIFFUSELOCO_API_TOKEN: ${DIFFUSELOCO_API_TOKEN:?set DIFFUSELOCO_API_TOKEN in .env (copy .env.example)}
+      DIFFUSELOCO_CHECKPOINT_DIR: /checkpoints
+      DIFFUSELOCO_CHECKPOINT: ${DIFFUSELOCO_CHECKPOINT:-go1_walk.onnx}
+      DIFFUSELOCO_HTTP_HOST: 0.0.0.0
+      DIFFUSELOCO_HTTP_PORT: "8000"
+      DIFFUSELOCO_PROVIDERS: ${DIFFUSELOCO_PROVIDERS:-cpu}
+      DIFFUSELOCO_THREADS: ${DIFFUSELOCO_THREADS:-1}
+    volumes:
+      # Read-write: checkpoints uploaded through the control surface are stored here.
+      - ./checkpoints:/checkpoints
+      - ./deploy/zenoh:/etc/diffuseloco/zenoh:ro
+    ports:
+      - "${DIFFUSELOCO_HTTP_PORT:-8000}:8000"
+    depends_on:
+      router:
+        condition: service_healthy
+    healthcheck:
+      # The slim image has no curl. /ready is 200 once a checkpoint is active and the zenoh
+      # queryable is up (/health only says the process answers HTTP).
+      test:
+        - CMD
+        - python
+        - -c
+        - "import sys, urllib.request; sys.exit(0 if urllib.request.urlopen('http://127.0.0.1:8000/ready', timeout=3).status == 200 else 1)"
+      interval: 10s
+      timeout: 5s
+      retries: 5
+      start_period: 60s
+      start_interval: 2s
+
+  robot:
+    <<: *robot
+    command: ["robot"]
+    environment:
+      <<: *zenoh-client
+      DIFFUSELOCO_ROBOT_ID: ${DIFFUSELOCO_ROBOT_ID:-go1-0}
+    volumes:
+      - ./deploy/zenoh:/etc/diffuseloco/zenoh:ro
+
+  # More robots: `docker compose --profile fleet up --scale fleet=N`. Each replica takes its
+  # container hostname (unique per container) as robot id.
+  fleet:
+    <<: *robot
+    profiles: ["fleet"]
+    command: ["robot"]
+    environment:
+      <<: *zenoh-client
+      DIFFUSELOCO_ROBOT_ID: auto
+    volumes:
+      - ./deploy/zenoh:/etc/diffuseloco/zenoh:ro
+    deploy:
+      replicas: ${DIFFUSELOCO_FLEET_SIZE:-3}
+
+  # Debugging only: a second router with zenoh's REST plugin, joined to the main one.
+  #   curl http://localhost:8001/@/*/router
+  zenoh-rest:
+    image: eclipse/zenoh:1.10.2
+    profiles: ["rest"]
+    command: ["-c", "/etc/zenoh/router-rest.json5"]
+    restart: unless-stopped
+    init: true
+    environment:
+      RUST_LOG: ${ZENOH_LOG:-info}
+    volumes:
+      - ./deploy/zenoh:/etc/zenoh:ro
+    ports:
+      # The REST API has no authentication: localhost only.
+      - "127.0.0.1:${ZENOH_REST_PORT:-8001}:8000/tcp"
+    depends_on:
+      router:
+        condition: service_healthy

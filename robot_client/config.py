@@ -1,0 +1,53 @@
+"""The robot client's one typed config, validated where it is built."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from protocol.keys import DEFAULT_PREFIX, validate_id
+from protocol.session import ZenohConfig
+from protocol.spaces import CONTROL_DT, DEFAULT_HISTORY, GOAL_DIM
+from robot_client.modes import SafetyConfig
+
+# Stand-in-place goal used until the first goal arrives: vx m/s, yaw rate rad/s, height m.
+DEFAULT_GOAL: tuple[float, float, float] = (0.0, 0.0, 0.27)
+
+
+@dataclass(frozen=True)
+class RobotClientConfig:
+    """Everything one simulated robot needs. Defaults: real time, a peer session, nominal dynamics."""
+
+    robot_id: str = "go1"
+    zenoh: ZenohConfig = field(default_factory=ZenohConfig)
+    prefix: str = DEFAULT_PREFIX
+    lockstep: bool = False  # wait for every reply (deterministic) instead of the wall clock
+    realtime_factor: float = 1.0  # real-time mode: simulated seconds per wall second
+    reply_timeout: float = 5.0  # s, lockstep: longest wait for one reply
+    history: int = DEFAULT_HISTORY  # h tokens per request; must match the checkpoint's h
+    default_goal: tuple[float, float, float] = DEFAULT_GOAL
+    seed: int = 0  # episode e resets the simulator with seed + e
+    randomize: bool = False  # draw per-episode dynamics (sim.randomization) instead of nominal
+    episode_ticks: int | None = None  # end an episode after this many ticks (None: only on a fall)
+    reset_on_fall: bool = True
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    publish: bool = True  # RobotState and Telemetry every tick
+    keep_records: bool = True  # per-tick records in the run summary (tests, evaluation)
+    video_path: str | None = None  # write an MP4 of the run (offscreen rendering)
+    video_fps: int = 25
+    control_dt: float = CONTROL_DT
+
+    def __post_init__(self) -> None:
+        validate_id(self.robot_id)
+        if not self.realtime_factor > 0.0 or not math.isfinite(self.realtime_factor):
+            raise ValueError(f"`realtime_factor` must be > 0. Got {self.realtime_factor}.")
+        if not self.reply_timeout > 0.0:
+            raise ValueError(f"`reply_timeout` must be > 0. Got {self.reply_timeout}.")
+        if not 1 <= self.history <= 64:
+            raise ValueError(f"`history` must be in 1..64. Got {self.history}.")
+        if len(self.default_goal) != GOAL_DIM or not all(map(math.isfinite, self.default_goal)):
+            raise ValueError(f"`default_goal` must be {GOAL_DIM} finite numbers. Got {self.default_goal}.")
+        if self.episode_ticks is not None and self.episode_ticks < 1:
+            raise ValueError(f"`episode_ticks` must be >= 1 or None. Got {self.episode_ticks}.")
+        if not 1 <= self.video_fps <= round(1.0 / self.control_dt):
+            raise ValueError(f"`video_fps` must be in 1..{round(1.0 / self.control_dt)}. Got {self.video_fps}.")

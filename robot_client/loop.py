@@ -1,0 +1,340 @@
+"""The robot loop (DESIGN.md §4): measure, ask for the next plan, apply this tick's action, step.
+
+At each tick t of an episode:
+
+    1. the clock lets tick t begin (real time: wall clock; lockstep: at once); s_t is now measured
+    2. token t = (s_t, a_{t-1}, g_t) enters the history and the request for tick t+1 goes out, so the
+       server has one whole period to answer while the robot executes a_t
+    3. (lockstep only) wait for the answer to the request for tick t, sent one tick earlier
+    4. answers received so far enter the plan buffer (matched by seq and tick; stale, duplicate and
+       mismatched ones are dropped and counted)
+    5. the mode machine picks a_t: row 0 of a fresh plan, a later row of an older one, or SAFE
+    6. RobotState (s_t, a_t, g_t) and Telemetry are published; the simulator applies a_t for one period
+
+    client = RobotClient(RobotClientConfig(robot_id="go1", lockstep=True))
+    summary = client.run(duration=10.0)   # RunSummary with per-tick records
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from protocol.keys import KeySpace
+from protocol.messages import InferenceRequest, RobotMode, RobotState, Telemetry
+from protocol.spaces import NUM_JOINTS
+from robot_client.clock import Clock, LockstepClock, RealTimeClock
+from robot_client.config import RobotClientConfig
+from robot_client.modes import Decision, ModeMachine, joint_limits
+from robot_client.plan_buffer import Plan, PlanBuffer, Verdict
+from robot_client.records import RunSummary, TickRecord
+from robot_client.transport import Received, ZenohTransport
+
+logger = logging.getLogger(__name__)
+
+_Q = slice(0, NUM_JOINTS)  # joint positions in the state vector
+_QD = slice(NUM_JOINTS, 2 * NUM_JOINTS)  # joint velocities
+
+
+@dataclass(frozen=True)
+class _Pending:
+    tick: int
+    episode: int
+    sent_at: float  # time.monotonic()
+
+
+class RobotClient:
+    """One simulated Go1 driven by a remote policy. `run()` may be called more than once."""
+
+    def __init__(
+        self,
+        config: RobotClientConfig,
+        env: Any = None,
+        transport: ZenohTransport | None = None,
+        clock: Clock | None = None,
+    ) -> None:
+        from sim.env import STAND_ACTION, EnvConfig, Go1Env
+        from sim.history import ProprioHistory
+
+        self.config = config
+        self.keys = KeySpace(config.prefix)
+        self.env = env if env is not None else Go1Env(EnvConfig(control_dt=config.control_dt))
+        self.stand_action = np.asarray(STAND_ACTION, dtype=np.float64)
+        self._owns_transport = transport is None
+        self.transport = transport or ZenohTransport(config.zenoh, self.keys, config.robot_id)
+        if clock is None:
+            clock = (
+                LockstepClock(config.reply_timeout)
+                if config.lockstep
+                else RealTimeClock(config.control_dt, config.realtime_factor)
+            )
+        self.clock = clock
+        low, high = joint_limits()
+        self.modes = ModeMachine(config.safety, self.stand_action, float(self.env.kp), low, high)
+        self.history = ProprioHistory(config.history, self.stand_action)
+        self.buffer = PlanBuffer()
+        self.episode = -1
+        self.seq = 0
+        self.deadline_misses = 0
+        self.horizon = 4  # n, learned from the first reply; sizes the query timeout
+        self.latency_ms = -1.0
+        self.checkpoint_id = ""
+        self._pending: dict[int, _Pending] = {}
+        self._request_for_tick: dict[int, int] = {}  # tick -> seq, current episode
+        self._obs: Any = None
+        self._t = 0
+        self._prev_action = self.stand_action.copy()
+        self._episode_start_xy = np.zeros(2)
+        self._summary: RunSummary | None = None
+        self._video: Any = None
+
+    # ----------------------------------------------------------------- public
+    def run(
+        self,
+        duration: float | None = None,
+        ticks: int | None = None,
+        stop: threading.Event | None = None,
+    ) -> RunSummary:
+        """Run `ticks` ticks (or `duration` simulated seconds; forever if neither) or until `stop`."""
+        if ticks is None and duration is not None:
+            ticks = max(1, round(duration / self.config.control_dt))
+        summary = RunSummary(self.config.robot_id, self.config.lockstep, self.config.realtime_factor)
+        self._summary = summary
+        if self.config.video_path and self._video is None:
+            from robot_client.video import VideoWriter
+
+            self._video = VideoWriter(self.config.video_path, self.env, self.config)
+        started = time.monotonic()
+        self._begin_episode()
+        self.clock.start()
+        index = 0
+        try:
+            while ticks is None or index < ticks:
+                if stop is not None and stop.is_set():
+                    break
+                self._tick(index)
+                index += 1
+        finally:
+            self._end_episode_distance()
+            summary.wall_s = time.monotonic() - started
+            summary.overruns = self.clock.overruns
+            summary.mode_changes = dict(self.modes.mode_changes)
+            if self._video is not None:
+                self._video.close()
+                self._video = None
+        return summary
+
+    def close(self) -> None:
+        if self._owns_transport:
+            self.transport.close()
+
+    def __enter__(self) -> RobotClient:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    # ----------------------------------------------------------------- one tick
+    def _tick(self, index: int) -> None:
+        summary = self._summary
+        lag = self.clock.wait_for_tick(index)
+        t, obs = self._t, self._obs
+        goal = self._goal()
+        if t == 0:
+            self.history.reset()  # token 0 = (s_0, a_{-1} = stand, g_0) pads the whole history
+        self.history.push(obs.state, self._prev_action if t > 0 else None, goal)
+        self._send_request(t + 1, index + 1)
+        self.clock.wait_for_reply(self.transport.inbox, self._request_for_tick.get(t))
+        self._absorb(self.transport.inbox.drain(), t)
+        decision = self.modes.decide(self.buffer.lookup(t), obs.state[_Q], obs.state[_QD])
+        miss = t > 0 and decision.mode is not RobotMode.POLICY
+        self.deadline_misses += miss
+        summary.deadline_misses += miss
+        summary.ticks += 1
+        summary.mode_ticks[decision.mode.value] = summary.mode_ticks.get(decision.mode.value, 0) + 1
+        if self.config.publish:
+            self._publish(t, obs, decision, goal)
+        if self.config.keep_records:
+            summary.records.append(self._record(index, t, obs, decision, goal, miss, lag))
+        speed_xy = float(np.hypot(*obs.base_lin_vel_body[:2]))
+        summary.distance_m += speed_xy * self.config.control_dt
+        if self._video is not None:
+            self._video.maybe_capture(index)
+        self._prev_action = decision.action
+        self._obs = self.env.step(decision.action)
+        self._t = t + 1
+        self._prune_pending(self._t)
+        if self._obs.fallen:
+            summary.falls += 1
+            logger.warning("robot %s fell at episode %d tick %d", self.config.robot_id, self.episode, self._t)
+            if self.config.publish:
+                self._publish_telemetry(self._t, self._obs, decision.mode, goal)
+            if self.config.reset_on_fall:
+                self._end_episode_distance()
+                self._begin_episode()
+        elif self.config.episode_ticks is not None and self._t >= self.config.episode_ticks:
+            self._end_episode_distance()
+            self._begin_episode()
+
+    # ----------------------------------------------------------------- episodes
+    def _begin_episode(self) -> None:
+        from sim.randomization import Dynamics, sample_dynamics
+
+        self.episode += 1
+        seed = self.config.seed + self.episode
+        dynamics = (
+            sample_dynamics(np.random.default_rng(seed)) if self.config.randomize else Dynamics.nominal()
+        )
+        self._obs = self.env.reset(seed=seed, dynamics=dynamics)
+        self._t = 0
+        self._prev_action = self.stand_action.copy()
+        self.buffer.clear()
+        self._pending.clear()
+        self._request_for_tick.clear()
+        self.modes.reset(self._obs.state[_Q])
+        self._episode_start_xy = self._base_xy()
+        if self._summary is not None:
+            self._summary.episodes += 1
+
+    def _end_episode_distance(self) -> None:
+        if self._summary is not None:
+            delta = self._base_xy() - self._episode_start_xy
+            self._summary.displacement_m += float(np.hypot(*delta))
+
+    def _base_xy(self) -> np.ndarray:
+        truth = getattr(self.env, "truth", None)
+        return np.asarray(truth().base_pos[:2], dtype=np.float64) if truth else np.zeros(2)
+
+    def _goal(self) -> np.ndarray:
+        goal = self.transport.goals.get()
+        if goal is None:
+            return np.asarray(self.config.default_goal, dtype=np.float32)
+        return goal.as_array()
+
+    # ----------------------------------------------------------------- requests and replies
+    def _send_request(self, tick: int, index: int) -> None:
+        self.seq += 1
+        states, actions, goals = self.history.arrays()
+        request = InferenceRequest(
+            robot_id=self.config.robot_id,
+            seq=self.seq,
+            tick=tick,
+            sent_at=time.time(),
+            deadline=self.clock.deadline(index),
+            states=states,
+            actions=actions,
+            goals=goals,
+        )
+        self._pending[self.seq] = _Pending(tick, self.episode, time.monotonic())
+        self._request_for_tick[tick] = self.seq
+        self._summary.requests_sent += 1
+        self.transport.request(request, self.clock.query_timeout(self.horizon))
+
+    def _absorb(self, items: list[Received], now_tick: int) -> None:
+        summary = self._summary
+        for item in items:
+            if item.reply is None:
+                code = item.error_code or "unknown"
+                summary.errors[code] = summary.errors.get(code, 0) + 1
+                continue
+            reply = item.reply
+            summary.replies += 1
+            pending = self._pending.get(item.request_seq)
+            if pending is None or pending.episode != self.episode:
+                self._drop("old_episode" if pending is not None else "stale")
+                continue
+            if (
+                reply.seq != item.request_seq
+                or reply.tick != pending.tick
+                or reply.robot_id != self.config.robot_id
+            ):
+                self._drop("mismatched")
+                continue
+            latency = (item.received_at - pending.sent_at) * 1e3
+            summary.latencies_ms.append(latency)
+            plan = Plan(reply.seq, reply.tick, reply.actions, reply.checkpoint_id, latency)
+            verdict = self.buffer.offer(plan, now_tick)
+            if verdict is not Verdict.ACCEPTED:
+                self._drop(verdict.value)
+                continue
+            summary.accepted += 1
+            self.horizon = plan.horizon
+            self.latency_ms = latency
+            if reply.checkpoint_id != self.checkpoint_id:
+                self.checkpoint_id = reply.checkpoint_id
+                summary.checkpoint_ids.append(reply.checkpoint_id)
+
+    def _drop(self, reason: str) -> None:
+        self._summary.dropped[reason] = self._summary.dropped.get(reason, 0) + 1
+
+    def _prune_pending(self, now_tick: int) -> None:
+        # Keep an entry long enough to recognise its duplicates; a plan older than 64 ticks is useless.
+        old = [s for s, p in self._pending.items() if p.tick < now_tick - 64]
+        for seq in old:
+            del self._pending[seq]
+        for tick in [k for k in self._request_for_tick if k < now_tick - 64]:
+            del self._request_for_tick[tick]
+
+    # ----------------------------------------------------------------- publications
+    def _publish(self, t: int, obs: Any, decision: Decision, goal: np.ndarray) -> None:
+        now = time.time()
+        self.transport.publish_state(
+            RobotState(
+                robot_id=self.config.robot_id,
+                episode=self.episode,
+                tick=t,
+                time=now,
+                state=obs.state,
+                action=decision.action.astype(np.float32),
+                goal=goal,
+            )
+        )
+        self._publish_telemetry(t, obs, decision.mode, goal, now)
+
+    def _publish_telemetry(
+        self, t: int, obs: Any, mode: RobotMode, goal: np.ndarray, now: float | None = None
+    ) -> None:
+        self.transport.publish_telemetry(
+            Telemetry(
+                robot_id=self.config.robot_id,
+                tick=t,
+                time=now if now is not None else time.time(),
+                base_lin_vel=np.asarray(obs.base_lin_vel_body, dtype=np.float32),
+                base_ang_vel=np.asarray(obs.base_ang_vel_body, dtype=np.float32),
+                goal=goal,
+                contacts=[bool(c) for c in obs.foot_contacts],
+                mode=mode.value,
+                latency_ms=float(self.latency_ms),
+                deadline_misses=self.deadline_misses,
+                mode_changes=dict(self.modes.mode_changes),
+                checkpoint_id=self.checkpoint_id,
+                fallen=bool(obs.fallen),
+            )
+        )
+
+    def _record(
+        self, index: int, t: int, obs: Any, decision: Decision, goal: np.ndarray, miss: bool, lag: float
+    ) -> TickRecord:
+        return TickRecord(
+            index=index,
+            episode=self.episode,
+            tick=t,
+            mode=decision.mode.value,
+            state=obs.state.copy(),
+            action=decision.action.copy(),
+            goal=goal.copy(),
+            plan_seq=decision.plan_seq,
+            plan_tick=decision.plan_tick,
+            plan_index=decision.plan_index,
+            blend=decision.blend,
+            plan_action=None if decision.plan_action is None else decision.plan_action.copy(),
+            deadline_miss=miss,
+            base_lin_vel=np.asarray(obs.base_lin_vel_body, dtype=np.float64).copy(),
+            fallen=bool(obs.fallen),
+            lag_ms=lag * 1e3,
+        )

@@ -1,0 +1,159 @@
+"""The mode machine: fresh plan (POLICY), a later row of an older plan (PLAN_BUFFER), or a damped stand (SAFE).
+
+    POLICY       the newest plan was made for this tick (row 0)
+    PLAN_BUFFER  no fresh plan: the matching later row of the last plan (up to n-1 ticks)
+    SAFE         no plan covers this tick: joint targets move from the pose measured on entry to the
+                 stand pose, with extra damping folded into the targets
+
+SAFE is left only for a fresh plan (row 0); re-entry then blends from the last safe action to the
+policy's over `reentry_ticks`, so a recovered link does not jerk the legs. An episode starts in SAFE
+(no plan can exist for tick 0): that start-up SAFE is not counted as a mode change, and leaving it is
+not blended, so lockstep evaluation applies the policy's actions unchanged from tick 1 on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol.messages import RobotMode
+from protocol.spaces import NUM_JOINTS
+from robot_client.plan_buffer import Lookup
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """How the robot falls back and recovers."""
+
+    stand_blend_ticks: int = 25  # ticks from the entry pose to the stand pose (0.5 s at 50 Hz)
+    extra_damping: float = 1.0  # N·m·s/rad added to the PD damping in SAFE (folded into targets)
+    reentry_ticks: int = 5  # ticks to blend from the safe action to the policy's after recovery
+
+    def __post_init__(self) -> None:
+        if self.stand_blend_ticks < 1:
+            raise ValueError(f"`stand_blend_ticks` must be >= 1. Got {self.stand_blend_ticks}.")
+        if self.extra_damping < 0.0:
+            raise ValueError(f"`extra_damping` must be >= 0. Got {self.extra_damping}.")
+        if self.reentry_ticks < 0:
+            raise ValueError(f"`reentry_ticks` must be >= 0. Got {self.reentry_ticks}.")
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The action for one tick and where it came from."""
+
+    mode: RobotMode
+    action: np.ndarray  # (12,) applied joint targets, rad
+    plan_seq: int  # -1 in SAFE
+    plan_tick: int  # start tick of the plan used, -1 in SAFE
+    plan_index: int  # row of that plan, -1 in SAFE
+    blend: float  # weight of the plan's action in `action` (1 outside re-entry, 0 in SAFE)
+    plan_action: np.ndarray | None  # the plan's row before blending, None in SAFE
+
+
+class ModeMachine:
+    """Turns the plan-buffer lookup of each tick into an action and a mode, and counts mode changes."""
+
+    def __init__(
+        self,
+        config: SafetyConfig,
+        stand_pose: np.ndarray,
+        kp: float,
+        joint_low: np.ndarray,
+        joint_high: np.ndarray,
+    ) -> None:
+        if not kp > 0.0:
+            raise ValueError(f"`kp` must be > 0. Got {kp}.")
+        self.config = config
+        self.stand_pose = np.asarray(stand_pose, dtype=np.float64).copy()
+        self.kp = float(kp)
+        self.joint_low = np.asarray(joint_low, dtype=np.float64)
+        self.joint_high = np.asarray(joint_high, dtype=np.float64)
+        self.mode_changes: dict[str, int] = {m.value: 0 for m in RobotMode}
+        self.mode = RobotMode.SAFE
+        self._startup = True
+        self._safe_ticks = 0
+        self._entry_pose = self.stand_pose.copy()
+        self._last_action = self.stand_pose.copy()
+        self._reentry_from: np.ndarray | None = None
+        self._reentry_step = 0
+
+    @property
+    def total_mode_changes(self) -> int:
+        return sum(self.mode_changes.values())
+
+    def reset(self, joint_pos: np.ndarray) -> None:
+        """A new episode: start-up SAFE from the measured pose; counters keep running."""
+        self.mode = RobotMode.SAFE
+        self._startup = True
+        self._safe_ticks = 0
+        self._entry_pose = np.asarray(joint_pos, dtype=np.float64).copy()
+        self._last_action = self._entry_pose.copy()
+        self._reentry_from = None
+
+    def decide(self, lookup: Lookup | None, joint_pos: np.ndarray, joint_vel: np.ndarray) -> Decision:
+        """The action for this tick given the plan-buffer lookup and the measured joints (12,)."""
+        if lookup is None or (lookup.index > 0 and self.mode is RobotMode.SAFE):
+            self._switch(RobotMode.SAFE, joint_pos)
+            decision = Decision(RobotMode.SAFE, self._safe_action(joint_vel), -1, -1, -1, 0.0, None)
+        else:
+            mode = RobotMode.POLICY if lookup.index == 0 else RobotMode.PLAN_BUFFER
+            self._switch(mode, joint_pos)
+            plan_action = np.asarray(lookup.action, dtype=np.float64)
+            action, blend = self._blended(plan_action)
+            decision = Decision(
+                mode,
+                action,
+                lookup.plan.seq,
+                lookup.plan.start_tick,
+                lookup.index,
+                blend,
+                plan_action,
+            )
+        self._last_action = decision.action
+        return decision
+
+    # ----------------------------------------------------------------- internals
+    def _switch(self, target: RobotMode, joint_pos: np.ndarray) -> None:
+        if target is self.mode:
+            return
+        was_safe = self.mode is RobotMode.SAFE
+        if target is RobotMode.SAFE:
+            self._safe_ticks = 0
+            self._entry_pose = np.asarray(joint_pos, dtype=np.float64).copy()
+        elif was_safe and not self._startup and self.config.reentry_ticks > 0:
+            self._reentry_from = self._last_action.copy()
+            self._reentry_step = 0
+        self._startup = False
+        self.mode = target
+        self.mode_changes[target.value] += 1
+
+    def _safe_action(self, joint_vel: np.ndarray) -> np.ndarray:
+        self._reentry_from = None
+        self._safe_ticks += 1
+        beta = min(1.0, self._safe_ticks / self.config.stand_blend_ticks)
+        pose = self._entry_pose + beta * (self.stand_pose - self._entry_pose)
+        # Extra damping as a target offset: kp·(a − q) − kd·q̇ with a = pose − (c/kp)·q̇ adds −c·q̇.
+        damped = pose - (self.config.extra_damping / self.kp) * np.asarray(joint_vel, dtype=np.float64)
+        return np.clip(damped, self.joint_low, self.joint_high)
+
+    def _blended(self, plan_action: np.ndarray) -> tuple[np.ndarray, float]:
+        if self._reentry_from is None:
+            return plan_action.copy(), 1.0
+        self._reentry_step += 1
+        alpha = self._reentry_step / (self.config.reentry_ticks + 1)
+        action = alpha * plan_action + (1.0 - alpha) * self._reentry_from
+        if self._reentry_step >= self.config.reentry_ticks:
+            self._reentry_from = None
+        return action, alpha
+
+
+def joint_limits() -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) joint ranges (12,) from the robot constants."""
+    from sim import constants as consts
+
+    ranges = np.asarray(consts.JOINT_RANGES, dtype=np.float64)  # (12, 2)
+    if ranges.shape != (NUM_JOINTS, 2):
+        raise ValueError(f"joint ranges must be ({NUM_JOINTS}, 2). Got {ranges.shape}.")
+    return ranges[:, 0], ranges[:, 1]

@@ -1,0 +1,241 @@
+"""The robot's side of the wire: inference queries, state/telemetry publishers, the goal subscriber.
+
+Zenoh runs callbacks on its own threads; they only decode and hand the result to a thread-safe slot
+(`ReplyInbox`, `GoalSlot`) that the control loop reads. Reconnection is Zenoh's: a peer or client
+session with `connect` endpoints keeps retrying them, so the loop never has to notice an outage
+(it just gets no replies and falls back). Only the first open of a client-mode session fails while
+no router is up; `open_with_retry` keeps trying until it succeeds or the caller gives up.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from protocol.codec import decode, decode_any, encode
+from protocol.errors import ErrorCode, ProtocolError
+from protocol.keys import KeySpace
+from protocol.messages import ErrorReply, Goal, InferenceReply, InferenceRequest, RobotState, Telemetry
+from protocol.session import ZenohConfig
+
+logger = logging.getLogger(__name__)
+
+TRANSPORT_ERROR = "transport"  # pseudo error code: the query failed below the protocol
+
+
+@dataclass(frozen=True)
+class Received:
+    """One answer to the request `request_seq`: a reply, an error reply, or an undecodable payload."""
+
+    request_seq: int
+    received_at: float  # time.monotonic()
+    reply: InferenceReply | None = None
+    error: ErrorReply | None = None
+    error_code: str = ""  # the error reply's code, a decode failure's code, or TRANSPORT_ERROR
+
+
+class ReplyInbox:
+    """Thread-safe hand-off of replies from Zenoh threads to the loop thread."""
+
+    def __init__(self, remember: int = 256) -> None:
+        self._cond = threading.Condition()
+        self._items: list[Received] = []
+        self._finished: set[int] = set()
+        self._finished_order: deque[int] = deque()
+        self._remember = remember
+
+    def put(self, item: Received) -> None:
+        with self._cond:
+            self._items.append(item)
+            self._cond.notify_all()
+
+    def finish(self, request_seq: int) -> None:
+        """The query `request_seq` is over (all replies in, or timed out)."""
+        with self._cond:
+            self._finished.add(request_seq)
+            self._finished_order.append(request_seq)
+            while len(self._finished_order) > self._remember:
+                self._finished.discard(self._finished_order.popleft())
+            self._cond.notify_all()
+
+    def drain(self) -> list[Received]:
+        with self._cond:
+            items, self._items = self._items, []
+            return items
+
+    def wait_for(self, request_seq: int, timeout: float) -> bool:
+        """Block until an answer to `request_seq` is queued or its query ended; False on timeout."""
+
+        def ready() -> bool:
+            return request_seq in self._finished or any(
+                i.request_seq == request_seq for i in self._items
+            )
+
+        with self._cond:
+            return self._cond.wait_for(ready, timeout=timeout)
+
+
+class GoalSlot:
+    """The latest goal received for this robot (thread-safe), with a count of rejected ones."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._goal: Goal | None = None
+        self.rejected = 0
+
+    def set(self, goal: Goal) -> None:
+        with self._lock:
+            self._goal = goal
+
+    def get(self) -> Goal | None:
+        with self._lock:
+            return self._goal
+
+    def reject(self) -> None:
+        with self._lock:
+            self.rejected += 1
+
+
+def open_with_retry(
+    config: ZenohConfig,
+    stop: threading.Event | None = None,
+    first_delay: float = 0.25,
+    max_delay: float = 4.0,
+    max_wait: float | None = None,
+) -> Any:
+    """`zenoh.open`, retried with back-off (a client session fails while its router is down)."""
+    import zenoh
+
+    delay = first_delay
+    started = time.monotonic()
+    while True:
+        try:
+            return zenoh.open(config.to_zenoh())
+        except zenoh.ZError as exc:
+            waited = time.monotonic() - started
+            if (stop is not None and stop.is_set()) or (max_wait is not None and waited >= max_wait):
+                raise
+            logger.warning("zenoh open failed (%s); retrying in %.2f s", exc, delay)
+            if stop is not None:
+                stop.wait(delay)
+            else:
+                time.sleep(delay)
+            delay = min(max_delay, delay * 2.0)
+
+
+class ZenohTransport:
+    """One robot's Zenoh endpoints. Use as a context manager or call `close()`."""
+
+    def __init__(self, config: ZenohConfig, keys: KeySpace, robot_id: str, session: Any = None) -> None:
+        import zenoh
+
+        self._zenoh = zenoh
+        self.keys = keys
+        self.robot_id = robot_id
+        self.inbox = ReplyInbox()
+        self.goals = GoalSlot()
+        self.send_failures = 0
+        self._owns_session = session is None
+        self.session = session if session is not None else open_with_retry(config)
+        s = self.session
+        self._state_pub = s.declare_publisher(keys.state(robot_id))
+        self._telemetry_pub = s.declare_publisher(keys.telemetry(robot_id))
+        self._goal_sub = s.declare_subscriber(keys.goal(robot_id), self._on_goal)
+        self._token = s.liveliness().declare_token(keys.robot_alive(robot_id))
+        self._infer_key = keys.infer(robot_id)
+        self._closed = False
+
+    # ----------------------------------------------------------------- requests
+    def request(self, req: InferenceRequest, timeout: float) -> bool:
+        """Send one inference query; answers go to `inbox`. False if Zenoh refused to send it."""
+        seq = req.seq
+        zenoh = self._zenoh
+        handler = zenoh.handlers.Callback(
+            lambda reply: self._on_reply(seq, reply), lambda: self.inbox.finish(seq)
+        )
+        try:
+            self.session.get(
+                self._infer_key,
+                handler,
+                payload=encode(req),
+                target=zenoh.QueryTarget.BEST_MATCHING,
+                timeout=timeout,
+            )
+        except zenoh.ZError:
+            self.send_failures += 1
+            logger.warning("inference query seq %d not sent", seq, exc_info=True)
+            self.inbox.finish(seq)
+            return False
+        return True
+
+    def _on_reply(self, seq: int, reply: Any) -> None:
+        now = time.monotonic()
+        if reply.ok is not None:
+            payload = reply.ok.payload.to_bytes()
+        else:
+            payload = reply.err.payload.to_bytes()
+        try:
+            message = decode_any(payload)
+        except ProtocolError as exc:
+            logger.warning("undecodable answer to seq %d: %s", seq, exc)
+            code = exc.code.value if reply.ok is not None else TRANSPORT_ERROR
+            self.inbox.put(Received(seq, now, error_code=code))
+            return
+        if isinstance(message, InferenceReply):
+            self.inbox.put(Received(seq, now, reply=message))
+        elif isinstance(message, ErrorReply):
+            self.inbox.put(Received(seq, now, error=message, error_code=message.code))
+        else:
+            self.inbox.put(Received(seq, now, error_code=ErrorCode.WRONG_KIND.value))
+
+    # ----------------------------------------------------------------- goals
+    def _on_goal(self, sample: Any) -> None:
+        try:
+            goal = decode(sample.payload.to_bytes(), expect=Goal)
+        except ProtocolError as exc:
+            logger.warning("bad goal on %s: %s", sample.key_expr, exc)
+            self.goals.reject()
+            return
+        if goal.robot_id != self.robot_id:
+            logger.warning("goal for %r arrived on robot %r's channel", goal.robot_id, self.robot_id)
+            self.goals.reject()
+            return
+        self.goals.set(goal)
+
+    # ----------------------------------------------------------------- publications
+    def publish_state(self, message: RobotState) -> None:
+        self._put(self._state_pub, message)
+
+    def publish_telemetry(self, message: Telemetry) -> None:
+        self._put(self._telemetry_pub, message)
+
+    def _put(self, publisher: Any, message: Any) -> None:
+        try:
+            publisher.put(encode(message))
+        except self._zenoh.ZError:
+            self.send_failures += 1
+            logger.warning("publication on %s failed", publisher.key_expr, exc_info=True)
+
+    # ----------------------------------------------------------------- lifetime
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        for entity in (self._token, self._goal_sub, self._state_pub, self._telemetry_pub):
+            entity.undeclare()
+        if self._owns_session:
+            self.session.close()
+
+    def __enter__(self) -> ZenohTransport:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+
+TransportFactory = Callable[[], ZenohTransport]

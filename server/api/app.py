@@ -1,0 +1,85 @@
+"""Build the FastAPI app over a `ServerContext`; map server errors to HTTP statuses."""
+
+from __future__ import annotations
+
+from fastapi import FastAPI, Request, status
+from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from protocol.version import PACKAGE_VERSION
+from server.api import checkpoints, events, health, metrics, page, robots
+from server.api.page import STATIC_DIR
+from server.context import ServerContext
+from server.errors import (
+    BadCheckpointName,
+    CheckpointError,
+    CheckpointExists,
+    CheckpointNotFound,
+    NoActiveModel,
+    ServerError,
+    StorageError,
+    UploadTooLarge,
+)
+
+_STATUS: tuple[tuple[type[ServerError], int], ...] = (
+    (BadCheckpointName, status.HTTP_400_BAD_REQUEST),
+    (CheckpointNotFound, status.HTTP_404_NOT_FOUND),
+    (CheckpointExists, status.HTTP_409_CONFLICT),
+    (NoActiveModel, status.HTTP_409_CONFLICT),
+    (UploadTooLarge, status.HTTP_413_CONTENT_TOO_LARGE),
+    (CheckpointError, status.HTTP_422_UNPROCESSABLE_CONTENT),
+)
+_MULTIPART_SLACK = 1024 * 1024  # form boundaries and headers on top of the file itself
+
+
+def _status_of(exc: ServerError) -> int:
+    if isinstance(exc, StorageError):
+        return (
+            status.HTTP_507_INSUFFICIENT_STORAGE
+            if exc.full
+            else status.HTTP_503_SERVICE_UNAVAILABLE
+        )
+    for cls, code in _STATUS:
+        if isinstance(exc, cls):
+            return code
+    return status.HTTP_500_INTERNAL_SERVER_ERROR
+
+
+def create_app(context: ServerContext) -> FastAPI:
+    """The control surface for one running server."""
+    app = FastAPI(
+        title="diffuseloco control surface",
+        version=PACKAGE_VERSION,
+        description="Goals, checkpoints and live status of a DiffuseLoco inference server. "
+        "Mutating calls need `Authorization: Bearer $DIFFUSELOCO_API_TOKEN`.",
+    )
+    app.state.context = context
+
+    @app.exception_handler(ServerError)
+    async def _server_error(_: Request, exc: ServerError) -> JSONResponse:
+        return JSONResponse({"detail": exc.reason}, status_code=_status_of(exc))
+
+    limit = context.settings.max_upload_bytes + _MULTIPART_SLACK
+
+    @app.middleware("http")
+    async def _upload_limit(request: Request, call_next):  # type: ignore[no-untyped-def]
+        # Refuse an oversized upload from its header, before the multipart parser spools it.
+        length = request.headers.get("content-length")
+        if (
+            request.method == "POST"
+            and length is not None
+            and length.isdigit()
+            and int(length) > limit
+        ):
+            return JSONResponse(
+                {
+                    "detail": f"upload exceeds the limit of {context.settings.max_upload_bytes} bytes"
+                },
+                status_code=status.HTTP_413_CONTENT_TOO_LARGE,
+            )
+        return await call_next(request)
+
+    for module in (health, robots, checkpoints, metrics, events, page):
+        app.include_router(module.router)
+    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    return app

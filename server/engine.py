@@ -1,0 +1,318 @@
+"""The inference engine: one ONNX Runtime session over one validated checkpoint.
+
+Usable on its own (no Zenoh, no HTTP), e.g. as an in-process policy for evaluation:
+
+    from server.engine import EngineConfig, InferenceEngine, NoiseSource
+
+    engine = InferenceEngine.from_path("checkpoints/walk.onnx", EngineConfig(intra_op_threads=1))
+    noise = NoiseSource(seed=0)
+    plan = engine.infer_one(states, actions, goals, noise.draw("go1", engine.noise_shape))  # (n, 12)
+
+Loading validates everything the server relies on (DESIGN.md §6): the JSON metadata against the
+protocol's spaces, the graph's input/output names, ranks, fixed dims and dtypes against the
+metadata, and a smoke inference (finite output of the right shape). Any failure raises
+`CheckpointError`; an engine that exists is one that works.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import time
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import onnxruntime as ort
+
+from protocol import spaces
+from server.errors import CheckpointError
+from server.metadata import goal_ranges, parse_metadata
+
+logger = logging.getLogger(__name__)
+
+CHECKPOINT_ID_HEX = 16  # sha256 prefix that names a checkpoint in every reply
+PROVIDERS: dict[str, str] = {
+    "cpu": "CPUExecutionProvider",
+    "cuda": "CUDAExecutionProvider",
+    "tensorrt": "TensorrtExecutionProvider",
+    "openvino": "OpenVINOExecutionProvider",
+}
+GRAPH_OPT_LEVELS: dict[str, ort.GraphOptimizationLevel] = {
+    "disable": ort.GraphOptimizationLevel.ORT_DISABLE_ALL,
+    "basic": ort.GraphOptimizationLevel.ORT_ENABLE_BASIC,
+    "extended": ort.GraphOptimizationLevel.ORT_ENABLE_EXTENDED,
+    "all": ort.GraphOptimizationLevel.ORT_ENABLE_ALL,
+}
+
+
+@dataclass(frozen=True)
+class EngineConfig:
+    """How to build the ORT session. Defaults suit a 2-core laptop without a GPU."""
+
+    providers: tuple[str, ...] = ("cpu",)  # preference order; CPU is always the last resort
+    intra_op_threads: int = 1
+    inter_op_threads: int = 1
+    graph_optimization: str = "all"
+    warmup_runs: int = 3
+
+    def __post_init__(self) -> None:
+        unknown = [p for p in self.providers if p not in PROVIDERS]
+        if unknown or not self.providers:
+            raise ValueError(
+                f"`providers` must be a non-empty subset of {list(PROVIDERS)}. Got {self.providers}."
+            )
+        if self.intra_op_threads < 0 or self.inter_op_threads < 0:
+            raise ValueError(
+                f"`intra_op_threads`/`inter_op_threads` must be >= 0 (0 = ORT default). "
+                f"Got {self.intra_op_threads}/{self.inter_op_threads}."
+            )
+        if self.graph_optimization not in GRAPH_OPT_LEVELS:
+            raise ValueError(
+                f"`graph_optimization` must be one of {list(GRAPH_OPT_LEVELS)}. Got {self.graph_optimization!r}."
+            )
+        if self.warmup_runs < 0:
+            raise ValueError(f"`warmup_runs` must be >= 0. Got {self.warmup_runs}.")
+
+
+def resolve_providers(wanted: tuple[str, ...]) -> list[str]:
+    """ORT provider names for `wanted`, dropping those this onnxruntime build lacks; CPU always last."""
+    available = set(ort.get_available_providers())
+    chosen: list[str] = []
+    for name in wanted:
+        provider = PROVIDERS[name]
+        if provider == PROVIDERS["cpu"]:
+            continue
+        if provider in available:
+            chosen.append(provider)
+        else:
+            logger.warning("execution provider %s is not available here; skipping it", provider)
+    chosen.append(PROVIDERS["cpu"])
+    return chosen
+
+
+def checkpoint_id_of(data: bytes) -> str:
+    """The content id of a checkpoint: a sha256 prefix of its bytes."""
+    return hashlib.sha256(data).hexdigest()[:CHECKPOINT_ID_HEX]
+
+
+class NoiseSource:
+    """Standard-normal noise from one seeded numpy generator per robot (reproducible per robot)."""
+
+    def __init__(self, seed: int = 0) -> None:
+        self.seed = seed
+        self._generators: dict[str, np.random.Generator] = {}
+
+    def generator(self, robot_id: str) -> np.random.Generator:
+        gen = self._generators.get(robot_id)
+        if gen is None:
+            gen = np.random.default_rng([self.seed, zlib.crc32(robot_id.encode())])
+            self._generators[robot_id] = gen
+        return gen
+
+    def draw(self, robot_id: str, shape: tuple[int, ...]) -> np.ndarray:
+        return self.generator(robot_id).standard_normal(shape, dtype=np.float32)
+
+
+def _session_options(config: EngineConfig) -> ort.SessionOptions:
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = config.intra_op_threads
+    opts.inter_op_num_threads = config.inter_op_threads
+    opts.graph_optimization_level = GRAPH_OPT_LEVELS[config.graph_optimization]
+    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    opts.log_severity_level = 3  # errors only; ORT warnings about unused initializers are noise
+    return opts
+
+
+class InferenceEngine:
+    """A validated checkpoint behind an ORT session. Thread-safe: ORT's `run` is re-entrant."""
+
+    def __init__(
+        self,
+        session: ort.InferenceSession,
+        metadata: dict[str, Any],
+        checkpoint_id: str,
+        name: str = "",
+    ) -> None:
+        self.session = session
+        self.metadata = metadata
+        self.checkpoint_id = checkpoint_id
+        self.name = name
+        self.history: int = metadata["history"]  # h
+        self.horizon: int = metadata["horizon"]  # n
+        self.sampling_steps: int = metadata["sampling_steps"]  # S
+        self.goal_ranges = goal_ranges(metadata)
+        self.default_goal = np.array(
+            [metadata["default_goal"][k] for k in spaces.GOAL_FIELDS], dtype=np.float32
+        )
+        self.fixed_batch: int | None = None  # set by _check_signature when the graph pins B
+        self.providers: list[str] = list(session.get_providers())
+
+    # Construction ---------------------------------------------------------------------------
+
+    @classmethod
+    def from_path(cls, path: str | Path, config: EngineConfig | None = None) -> InferenceEngine:
+        """Load, validate, smoke-test and warm up the checkpoint at `path`."""
+        path = Path(path)
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            raise CheckpointError(f"cannot read {path.name}: {exc.strerror or exc}") from exc
+        return cls.from_bytes(data, config, name=path.name)
+
+    @classmethod
+    def from_bytes(
+        cls, data: bytes, config: EngineConfig | None = None, name: str = ""
+    ) -> InferenceEngine:
+        """Like `from_path`, from the checkpoint's bytes (the id is their hash)."""
+        config = config or EngineConfig()
+        started = time.perf_counter()
+        try:
+            session = ort.InferenceSession(
+                data,
+                sess_options=_session_options(config),
+                providers=resolve_providers(config.providers),
+            )
+        except Exception as exc:  # ORT raises several pybind types (InvalidProtobuf, Fail, ...)
+            raise CheckpointError(
+                f"onnxruntime cannot load the model: {exc}".strip()[:500]
+            ) from exc
+        metadata = parse_metadata(dict(session.get_modelmeta().custom_metadata_map))
+        engine = cls(session, metadata, checkpoint_id_of(data), name=name)
+        engine._check_signature()
+        engine._smoke_test()
+        engine.warm_up(config.warmup_runs)
+        logger.info(
+            "loaded checkpoint %s (%s): h=%d n=%d S=%d sampler=%s providers=%s in %.0f ms",
+            name or "<bytes>",
+            engine.checkpoint_id,
+            engine.history,
+            engine.horizon,
+            engine.sampling_steps,
+            metadata["sampler"],
+            engine.providers,
+            (time.perf_counter() - started) * 1e3,
+        )
+        return engine
+
+    def _expected_shapes(self) -> dict[str, tuple[int | None, ...]]:
+        h, n, s = self.history, self.horizon, self.sampling_steps
+        return {
+            "state_history": (None, h, spaces.STATE_DIM),
+            "action_history": (None, h, spaces.ACTION_DIM),
+            "goal_history": (None, h, spaces.GOAL_DIM),
+            "noise": (None, s, n, spaces.ACTION_DIM),
+            "actions": (None, n, spaces.ACTION_DIM),
+        }
+
+    def _check_signature(self) -> None:
+        inputs = {i.name: i for i in self.session.get_inputs()}
+        outputs = {o.name: o for o in self.session.get_outputs()}
+        if set(inputs) != set(spaces.ONNX_INPUTS):
+            raise CheckpointError(
+                f"graph inputs must be {list(spaces.ONNX_INPUTS)}. Got {sorted(inputs)}."
+            )
+        if not set(spaces.ONNX_OUTPUTS) <= set(outputs):
+            raise CheckpointError(
+                f"graph outputs must include {list(spaces.ONNX_OUTPUTS)}. Got {sorted(outputs)}."
+            )
+        batch_dims: set[int] = set()
+        for name, want in self._expected_shapes().items():
+            arg = inputs.get(name) or outputs[name]
+            if arg.type != "tensor(float)":
+                raise CheckpointError(f"graph `{name}` must be tensor(float). Got {arg.type}.")
+            shape = list(arg.shape)
+            if len(shape) != len(want):
+                raise CheckpointError(
+                    f"graph `{name}` must have rank {len(want)}. Got shape {shape}."
+                )
+            for axis, (got, exp) in enumerate(zip(shape, want, strict=True)):
+                if axis == 0:
+                    if isinstance(got, int):
+                        batch_dims.add(got)
+                elif isinstance(got, int) and got != exp:
+                    raise CheckpointError(
+                        f"graph `{name}` axis {axis} is {got}; the metadata says {exp} (shape {shape})."
+                    )
+        if len(batch_dims) > 1:
+            raise CheckpointError(f"graph pins inconsistent batch sizes {sorted(batch_dims)}.")
+        if batch_dims:
+            self.fixed_batch = batch_dims.pop()
+            if self.fixed_batch < 1:
+                raise CheckpointError(f"graph pins batch size {self.fixed_batch}.")
+
+    def _smoke_inputs(self, batch: int) -> tuple[np.ndarray, ...]:
+        rng = np.random.default_rng(0)
+        h = self.history
+        states = np.zeros((batch, h, spaces.STATE_DIM), np.float32)
+        states[:, :, 2 * spaces.NUM_JOINTS + 2] = -1.0  # projected gravity of a level base
+        actions = np.zeros((batch, h, spaces.ACTION_DIM), np.float32)
+        goals = np.broadcast_to(self.default_goal, (batch, h, spaces.GOAL_DIM)).copy()
+        noise = rng.standard_normal((batch, *self.noise_shape), dtype=np.float32)
+        return states, actions, goals, noise
+
+    def _smoke_test(self) -> None:
+        batch = self.fixed_batch or 2
+        try:
+            out = self.infer(*self._smoke_inputs(batch))
+        except CheckpointError:
+            raise
+        except Exception as exc:  # any ORT runtime failure means the checkpoint is unusable
+            raise CheckpointError(f"smoke inference failed: {exc}".strip()[:500]) from exc
+        want = (batch, self.horizon, spaces.ACTION_DIM)
+        if out.shape != want:
+            raise CheckpointError(f"smoke inference returned shape {out.shape}; expected {want}.")
+        if not np.all(np.isfinite(out)):
+            raise CheckpointError("smoke inference returned NaN or Inf.")
+
+    def warm_up(self, runs: int) -> None:
+        """Run `runs` batch-1 inferences so the first real request pays no lazy-init cost."""
+        inputs = self._smoke_inputs(1)
+        for _ in range(runs):
+            self.infer(*inputs)
+
+    # Inference ------------------------------------------------------------------------------
+
+    @property
+    def noise_shape(self) -> tuple[int, int, int]:
+        """The per-request noise shape (S, n, ACTION_DIM)."""
+        return (self.sampling_steps, self.horizon, spaces.ACTION_DIM)
+
+    def infer(
+        self, states: np.ndarray, actions: np.ndarray, goals: np.ndarray, noise: np.ndarray
+    ) -> np.ndarray:
+        """a[t:t+n] for a batch: states (B,h,30), actions (B,h,12), goals (B,h,3), noise (B,S,n,12)
+        -> actions (B,n,12) float32. Raises ValueError on shapes that do not fit this checkpoint."""
+        feeds = {
+            "state_history": np.ascontiguousarray(states, dtype=np.float32),
+            "action_history": np.ascontiguousarray(actions, dtype=np.float32),
+            "goal_history": np.ascontiguousarray(goals, dtype=np.float32),
+            "noise": np.ascontiguousarray(noise, dtype=np.float32),
+        }
+        batch = feeds["state_history"].shape[0] if feeds["state_history"].ndim else 0
+        for name, want in self._expected_shapes().items():
+            if name in feeds and feeds[name].shape != (batch, *want[1:]):
+                raise ValueError(
+                    f"`{name}` must have shape {(batch, *want[1:])}. Got {feeds[name].shape}."
+                )
+        if batch < 1:
+            raise ValueError("batch must hold at least one request")
+        if self.fixed_batch is not None and batch != self.fixed_batch:
+            if self.fixed_batch != 1:
+                raise ValueError(
+                    f"this checkpoint only runs batch size {self.fixed_batch}. Got {batch}."
+                )
+            rows = [
+                self.session.run(["actions"], {k: v[i : i + 1] for k, v in feeds.items()})[0]
+                for i in range(batch)
+            ]
+            return np.concatenate(rows, axis=0)
+        return self.session.run(["actions"], feeds)[0]
+
+    def infer_one(
+        self, states: np.ndarray, actions: np.ndarray, goals: np.ndarray, noise: np.ndarray
+    ) -> np.ndarray:
+        """One request: states (h,30), actions (h,12), goals (h,3), noise (S,n,12) -> (n,12)."""
+        return self.infer(states[None], actions[None], goals[None], noise[None])[0]

@@ -1,0 +1,255 @@
+// diffuseloco operator page: goals per robot, checkpoints, live telemetry over SSE. No build step.
+"use strict";
+
+const GOAL_FIELDS = ["vx", "yaw_rate", "height"];
+const HISTORY = 250; // telemetry points kept per robot plot
+const state = { checkpoint: null, robots: new Map() };
+
+const $ = (sel, root = document) => root.querySelector(sel);
+
+function say(text, ok = false) {
+  const msg = $("#msg");
+  msg.textContent = text;
+  msg.className = ok ? "ok" : "";
+}
+
+function token() {
+  return $("#token").value.trim();
+}
+
+async function api(method, path, body) {
+  const headers = {};
+  if (token()) headers["Authorization"] = "Bearer " + token();
+  const init = { method, headers };
+  if (body instanceof FormData) {
+    init.body = body;
+  } else if (body !== undefined) {
+    headers["Content-Type"] = "application/json";
+    init.body = JSON.stringify(body);
+  }
+  const resp = await fetch(path, init);
+  let data = null;
+  try { data = await resp.json(); } catch (_) { data = null; }
+  if (!resp.ok) {
+    const detail = data && data.detail ? JSON.stringify(data.detail) : resp.statusText;
+    throw new Error(`${method} ${path}: ${resp.status} ${detail}`);
+  }
+  return data;
+}
+
+// Checkpoints -------------------------------------------------------------------------------
+
+function setCheckpoint(cp) {
+  state.checkpoint = cp && cp.name ? cp : null;
+  $("#active-checkpoint").textContent = state.checkpoint
+    ? `${cp.name} (${cp.checkpoint_id})` : "none";
+  for (const robot of state.robots.values()) applyRanges(robot);
+}
+
+async function loadCheckpoints() {
+  const list = await api("GET", "/checkpoints");
+  const body = $("#checkpoints tbody");
+  body.replaceChildren();
+  for (const cp of list) {
+    const tr = document.createElement("tr");
+    const m = cp.metadata || {};
+    const cells = [cp.name, cp.checkpoint_id,
+      m.invalid ? "invalid" : `${m.history} / ${m.horizon} / ${m.sampling_steps}`, m.sampler || ""];
+    for (const text of cells) {
+      const td = document.createElement("td");
+      td.textContent = text;
+      tr.appendChild(td);
+    }
+    const td = document.createElement("td");
+    if (cp.active) {
+      td.textContent = "active";
+    } else {
+      const button = document.createElement("button");
+      button.textContent = "activate";
+      button.className = "activate";
+      button.dataset.name = cp.name;
+      button.addEventListener("click", () => activate(cp.name));
+      td.appendChild(button);
+    }
+    tr.appendChild(td);
+    body.appendChild(tr);
+  }
+}
+
+async function activate(name) {
+  try {
+    const info = await api("POST", `/checkpoints/${encodeURIComponent(name)}/activate`);
+    say(`activated ${info.name} (${info.checkpoint_id})`, true);
+  } catch (err) {
+    say(err.message);
+  }
+  await loadCheckpoints();
+}
+
+async function upload() {
+  const file = $("#upload-file").files[0];
+  if (!file) { say("choose a .onnx file first"); return; }
+  const form = new FormData();
+  form.append("file", file, file.name);
+  try {
+    const info = await api("POST", "/checkpoints", form);
+    say(`uploaded ${info.name} (${info.checkpoint_id})`, true);
+  } catch (err) {
+    say(err.message);
+  }
+  await loadCheckpoints();
+}
+
+// Robots ------------------------------------------------------------------------------------
+
+function ensureRobot(robotId) {
+  let robot = state.robots.get(robotId);
+  if (robot) return robot;
+  const el = $("#robot-template").content.firstElementChild.cloneNode(true);
+  el.dataset.robot = robotId;
+  $(".robot-id", el).textContent = robotId;
+  robot = { id: robotId, el, sliders: {}, history: [], goal: null, timer: null };
+  for (const field of GOAL_FIELDS) {
+    const row = document.createElement("div");
+    const label = document.createElement("label");
+    label.textContent = field;
+    const input = document.createElement("input");
+    input.type = "range";
+    input.name = field;
+    input.className = `goal-${field}`;
+    const value = document.createElement("span");
+    value.className = "value";
+    input.addEventListener("input", () => { value.textContent = (+input.value).toFixed(2); scheduleGoal(robot); });
+    input.addEventListener("change", () => sendGoal(robot));
+    row.append(label, input, value);
+    $(".sliders", el).appendChild(row);
+    robot.sliders[field] = { input, value };
+  }
+  state.robots.set(robotId, robot);
+  $("#robots").appendChild(el);
+  applyRanges(robot);
+  return robot;
+}
+
+function applyRanges(robot) {
+  const cp = state.checkpoint;
+  for (const field of GOAL_FIELDS) {
+    const { input, value } = robot.sliders[field];
+    const range = cp && cp.goal_ranges ? cp.goal_ranges[field] : [0, 0];
+    input.min = range[0];
+    input.max = range[1];
+    input.step = ((range[1] - range[0]) / 100 || 0.01).toPrecision(3);
+    input.disabled = !cp;
+    const current = robot.goal ? robot.goal[field] : cp && cp.default_goal ? cp.default_goal[field] : range[0];
+    input.value = current;
+    value.textContent = (+input.value).toFixed(2);
+  }
+}
+
+function scheduleGoal(robot) {
+  clearTimeout(robot.timer);
+  robot.timer = setTimeout(() => sendGoal(robot), 150);
+}
+
+async function sendGoal(robot) {
+  clearTimeout(robot.timer);
+  const body = {};
+  for (const field of GOAL_FIELDS) body[field] = parseFloat(robot.sliders[field].input.value);
+  try {
+    const goal = await api("PUT", `/robots/${encodeURIComponent(robot.id)}/goal`, body);
+    robot.goal = goal;
+    say(`goal #${goal.seq} sent to ${robot.id}`, true);
+  } catch (err) {
+    say(err.message);
+  }
+}
+
+function onTelemetry(t) {
+  const robot = ensureRobot(t.robot_id);
+  const el = robot.el;
+  const mode = $(".mode", el);
+  mode.textContent = t.mode;
+  mode.className = `mode mode-${t.mode}`;
+  $(".latency", el).textContent = t.latency_ms < 0 ? "–" : t.latency_ms.toFixed(1);
+  $(".measured-vx", el).textContent = t.base_lin_vel[0].toFixed(2);
+  $(".measured-yaw", el).textContent = t.base_ang_vel[2].toFixed(2);
+  $(".misses", el).textContent = t.deadline_misses;
+  $(".tick", el).textContent = t.tick;
+  robot.history.push([t.goal[0], t.base_lin_vel[0], t.goal[1], t.base_ang_vel[2]]);
+  if (robot.history.length > HISTORY) robot.history.shift();
+  draw(robot);
+}
+
+function draw(robot) {
+  const canvas = $("canvas", robot.el);
+  const ctx = canvas.getContext("2d");
+  const w = canvas.width, h = canvas.height;
+  ctx.clearRect(0, 0, w, h);
+  let lo = -0.5, hi = 1.0;
+  for (const row of robot.history) for (const v of row) { lo = Math.min(lo, v); hi = Math.max(hi, v); }
+  const y = (v) => h - 4 - ((v - lo) / (hi - lo || 1)) * (h - 8);
+  ctx.strokeStyle = "#eee";
+  ctx.beginPath(); ctx.moveTo(0, y(0)); ctx.lineTo(w, y(0)); ctx.stroke();
+  const series = [["#1565c0", 0, []], ["#e65100", 1, []], ["#2e7d32", 2, [4, 3]], ["#6a1b9a", 3, [4, 3]]];
+  for (const [color, idx, dash] of series) {
+    ctx.strokeStyle = color;
+    ctx.setLineDash(dash);
+    ctx.beginPath();
+    robot.history.forEach((row, i) => {
+      const x = (i / (HISTORY - 1)) * w;
+      if (i === 0) ctx.moveTo(x, y(row[idx])); else ctx.lineTo(x, y(row[idx]));
+    });
+    ctx.stroke();
+  }
+  ctx.setLineDash([]);
+}
+
+// Wiring ------------------------------------------------------------------------------------
+
+async function loadStatus() {
+  const status = await api("GET", "/status");
+  $("#server-id").textContent = status.server_id;
+  $("#ready").textContent = status.ready ? "ready" : `not ready: ${status.reasons.join(", ")}`;
+  const active = status.active_checkpoint;
+  setCheckpoint(active ? {
+    name: active.name, checkpoint_id: active.checkpoint_id,
+    goal_ranges: active.metadata.goal_ranges, default_goal: active.metadata.default_goal,
+  } : null);
+  for (const r of status.robots) {
+    const robot = ensureRobot(r.robot_id);
+    if (r.goal) { robot.goal = r.goal; applyRanges(robot); }
+  }
+}
+
+function connectEvents() {
+  const source = new EventSource("/events");
+  source.addEventListener("hello", (e) => {
+    const data = JSON.parse(e.data);
+    $("#server-id").textContent = data.server_id;
+    setCheckpoint(data.checkpoint);
+    document.body.dataset.events = "connected";
+  });
+  source.addEventListener("telemetry", (e) => onTelemetry(JSON.parse(e.data)));
+  source.addEventListener("goal", (e) => {
+    const goal = JSON.parse(e.data);
+    const robot = ensureRobot(goal.robot_id);
+    robot.goal = goal;
+    if (document.activeElement === null || !robot.el.contains(document.activeElement)) applyRanges(robot);
+  });
+  source.addEventListener("checkpoint", (e) => { setCheckpoint(JSON.parse(e.data)); loadCheckpoints(); });
+  source.onerror = () => { document.body.dataset.events = "reconnecting"; };
+}
+
+function init() {
+  const saved = sessionStorage.getItem("diffuseloco-token");
+  if (saved) $("#token").value = saved;
+  $("#token").addEventListener("change", () => sessionStorage.setItem("diffuseloco-token", token()));
+  $("#upload").addEventListener("click", upload);
+  $("#add-robot").addEventListener("click", () => {
+    const id = $("#new-robot").value.trim();
+    if (/^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$/.test(id)) ensureRobot(id); else say("robot ids: letters, digits, _ . -");
+  });
+  loadStatus().then(loadCheckpoints).catch((err) => say(err.message)).finally(connectEvents);
+}
+
+init();

@@ -1,0 +1,65 @@
+"""`diffuseloco collect` and `diffuseloco eval`: the simulator's subcommands.
+
+    diffuseloco collect --out data/go1_1m.zarr --transitions 1000000 --workers 2 --seed 0
+    diffuseloco eval --policy expert:trot --suite paper --trials 5 --json out.json
+
+Heavy imports (mujoco, zarr, matplotlib) happen inside the command functions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def _collect(args: argparse.Namespace) -> int:
+    from sim.collect import CollectConfig, collect
+
+    kwargs = {}
+    if args.experts:
+        kwargs["experts"] = tuple(e.strip() for e in args.experts.split(",") if e.strip())
+    if args.shard_size:
+        kwargs["shard_size"] = args.shard_size
+    cfg = CollectConfig(
+        out=args.out, transitions=args.transitions, workers=args.workers, seed=args.seed, **kwargs
+    )
+    summary = collect(cfg, show_progress=not args.no_progress)
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from sim.evaluation.cli import run_eval
+
+    return run_eval(args)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add `collect` and `eval` to the `diffuseloco` command line."""
+    p = sub.add_parser("collect", help="collect the expert dataset (zarr) on randomized dynamics")
+    p.add_argument("--out", required=True, help="output zarr store, e.g. data/go1_1m.zarr")
+    p.add_argument("--transitions", type=int, default=1_000_000)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--experts", default="", help="comma list, default: all registered gaits")
+    p.add_argument("--shard-size", type=int, default=0, help="transitions per resumable shard")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_collect)
+
+    e = sub.add_parser("eval", help="evaluate a policy or expert on a suite of goals in simulation")
+    e.add_argument("--policy", required=True, help="expert:NAME or another registered prefix")
+    e.add_argument("--suite", default="paper")
+    e.add_argument("--trials", type=int, default=5)
+    e.add_argument("--json", default="", help="write the results JSON here")
+    e.add_argument(
+        "--goal", default="", help="vx,yaw_rate,height: one custom goal instead of a suite"
+    )
+    e.add_argument("--friction", type=float, default=None)
+    e.add_argument("--payload", type=float, default=None, help="kg added to the trunk")
+    e.add_argument("--push", action="store_true", help="random base-velocity kicks")
+    e.add_argument("--nominal", action="store_true", help="nominal dynamics (no randomization)")
+    e.add_argument("--video", default="", help="write an mp4 of the first trial")
+    e.add_argument("--plots", default="", help="directory for contact-map and velocity plots")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--duration", type=float, default=20.0, help="s, longest trial")
+    e.set_defaults(func=_eval)

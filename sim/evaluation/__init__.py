@@ -1,0 +1,1 @@
+"""Closed-loop evaluation in simulation: rollouts, metrics, suites, plots and video."""

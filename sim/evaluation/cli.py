@@ -1,0 +1,183 @@
+"""`diffuseloco eval`: run a suite of goals, print a markdown table, write JSON, plots and video.
+
+diffuseloco eval --policy expert:trot --suite paper --trials 5 --json out.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+
+def _goals(args: argparse.Namespace):
+    from sim.evaluation.suites import SUITES, SuiteGoal
+
+    if args.goal:
+        parts = [float(x) for x in args.goal.split(",")]
+        if len(parts) != 3:
+            raise ValueError(f"`--goal` must be vx,yaw_rate,height. Got {args.goal!r}.")
+        return (SuiteGoal("custom", tuple(parts)),)
+    if args.suite not in SUITES:
+        raise ValueError(f"`--suite` must be one of {sorted(SUITES)}. Got {args.suite!r}.")
+    return SUITES[args.suite]
+
+
+def evaluate(
+    policy_spec: str,
+    goals,
+    trials: int,
+    seed: int = 0,
+    duration: float = 20.0,
+    nominal: bool = False,
+    friction: float | None = None,
+    payload: float | None = None,
+    push: bool = False,
+    plots: str = "",
+    video: str = "",
+) -> list[dict]:
+    """Run `trials` trials per goal; returns one result dict per goal (see the JSON layout)."""
+    from sim.env import EnvConfig, Go1Env
+    from sim.evaluation import metrics
+    from sim.evaluation.policies import resolve_policy
+    from sim.evaluation.rollout import rollout
+    from sim.evaluation.suites import trial_dynamics
+
+    env = Go1Env(EnvConfig())
+    policy = resolve_policy(policy_spec)
+    results = []
+    for gi, sg in enumerate(goals):
+        goal = np.array(sg.goal)
+        quantity = metrics.tracked_quantity(goal)
+        col = 0 if quantity == "vx" else 1
+        per_trial = []
+        for k in range(trials):
+            dyn = trial_dynamics(seed, gi, k, nominal, friction, payload, push)
+            recorder = None
+            if video and gi == 0 and k == 0:
+                from sim.evaluation.video import VideoRecorder
+
+                recorder = VideoRecorder(env)
+            trial = rollout(
+                env,
+                policy,
+                goal,
+                dyn,
+                seed=seed * 1000 + gi * 100 + k,
+                max_time=duration,
+                on_step=recorder,
+            )
+            if recorder is not None:
+                logger.info("video written to %s", recorder.save(video))
+            measured = trial.vx if col == 0 else trial.yaw_rate
+            per_trial.append(
+                {
+                    "fell": trial.fell,
+                    "duration_s": trial.duration,
+                    "distance_m": trial.distance,
+                    "ev_pct": metrics.velocity_error_pct(trial.time, measured, goal[col]),
+                    "rms_err": metrics.rms_error(trial.time, measured, goal[col]),
+                    "mean_vx": float(np.mean(trial.vx[trial.time > 3.0]))
+                    if trial.duration > 3
+                    else None,
+                    "mean_yaw_rate": float(np.mean(trial.yaw_rate[trial.time > 3.0]))
+                    if trial.duration > 3
+                    else None,
+                    "peak_torque": float(trial.torque.max()) if len(trial.torque) else 0.0,
+                    "gait_share": metrics.gait_share(trial.time, trial.contacts),
+                    "dynamics": {
+                        n: float(v) for n, v in zip(dyn.field_names(), dyn.to_array(), strict=True)
+                    },
+                }
+            )
+            if plots and k == 0:
+                from sim.evaluation.plots import plot_trial
+
+                plot_trial(trial, plots, sg.name)
+        evs = [t["ev_pct"] for t in per_trial if not t["fell"] and np.isfinite(t["ev_pct"])]
+        shares: dict[str, float] = {}
+        for t in per_trial:
+            for g, v in t["gait_share"].items():
+                shares[g] = shares.get(g, 0.0) + v / len(per_trial)
+        results.append(
+            {
+                "name": sg.name,
+                "goal": dict(zip(("vx", "yaw_rate", "height"), map(float, sg.goal), strict=True)),
+                "tracked": quantity,
+                "trials": trials,
+                "stability_pct": metrics.stability_pct([t["fell"] for t in per_trial]),
+                "ev_pct_mean": float(np.mean(evs)) if evs else None,
+                "ev_pct_std": float(np.std(evs)) if evs else None,
+                "rms_err_mean": float(np.mean([t["rms_err"] for t in per_trial if not t["fell"]]))
+                if evs
+                else None,
+                "gait_share": shares,
+                "per_trial": per_trial,
+            }
+        )
+    return results
+
+
+def markdown_table(policy: str, results: list[dict]) -> str:
+    def fmt(x, spec=".1f"):
+        return "—" if x is None else format(x, spec)
+
+    lines = [
+        f"policy `{policy}`",
+        "",
+        "| goal | vx | yaw | trials | stability % | E_v % (mean ± std) | RMS err | gait |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        gait = ", ".join(
+            f"{g} {v:.0%}" for g, v in sorted(r["gait_share"].items(), key=lambda x: -x[1])
+        )
+        lines.append(
+            f"| {r['name']} | {r['goal']['vx']:.2f} | {r['goal']['yaw_rate']:+.2f} | {r['trials']} | "
+            f"{r['stability_pct']:.0f} | {fmt(r['ev_pct_mean'])} ± {fmt(r['ev_pct_std'])} | "
+            f"{fmt(r['rms_err_mean'], '.3f')} | {gait} |"
+        )
+    return "\n".join(lines)
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    if args.video:
+        from sim.evaluation.video import prepare_gl
+
+        prepare_gl()
+    from sim.evaluation.video import VideoUnavailable
+
+    goals = _goals(args)
+    try:
+        results = evaluate(
+            args.policy,
+            goals,
+            args.trials,
+            seed=args.seed,
+            duration=args.duration,
+            nominal=args.nominal,
+            friction=args.friction,
+            payload=args.payload,
+            push=args.push,
+            plots=args.plots,
+            video=args.video,
+        )
+    except VideoUnavailable as exc:
+        print(f"error: --video: {exc}")
+        return 2
+    print(markdown_table(args.policy, results))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        payload = {
+            "policy": args.policy,
+            "suite": "custom" if args.goal else args.suite,
+            "seed": args.seed,
+            "results": results,
+        }
+        Path(args.json).write_text(json.dumps(payload, indent=2))
+    return 0

@@ -1,0 +1,109 @@
+"""Run one closed-loop trial and record it.
+
+Experts act on the true state at tick t with no delay. A `SequencePolicy` runs with the paper's timing
+(DESIGN.md §4): at tick t, after measuring s_t, the robot applies a_t = the first action of the plan
+requested at tick t−1, pushes token (s_t, a_{t−1}), and requests the plan a_{t+1}..a_{t+n} from the
+history ending at that token; only a plan's first action is ever applied (receding horizon). At tick 0
+there is no earlier request, so a bootstrap plan from the same padded history supplies a_0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.env import Go1Env, Observation
+from sim.evaluation.policies import Policy, is_expert
+from sim.history import ProprioHistory
+from sim.randomization import Dynamics
+
+
+@dataclass
+class Trial:
+    """Per-step records of one trial (T steps), all numpy arrays."""
+
+    time: np.ndarray  # (T,) s
+    goal: np.ndarray  # (T, 3)
+    vx: np.ndarray  # (T,) true body-frame forward velocity, m/s
+    yaw_rate: np.ndarray  # (T,) true body yaw rate, rad/s
+    contacts: np.ndarray  # (T, 4) bool
+    fallen: np.ndarray  # (T,) bool
+    torque: np.ndarray  # (T, 12) peak |τ| over the tick's substeps, N·m
+    distance: float  # m of horizontal travel
+    dynamics: Dynamics
+
+    @property
+    def fell(self) -> bool:
+        return bool(self.fallen.any())
+
+    @property
+    def duration(self) -> float:
+        return float(self.time[-1]) if len(self.time) else 0.0
+
+
+def rollout(
+    env: Go1Env,
+    policy: Policy,
+    goal: np.ndarray,
+    dynamics: Dynamics,
+    seed: int,
+    max_time: float = 20.0,
+    max_distance: float = 4.0,
+    on_step: Callable[[Go1Env, Observation], None] | None = None,
+) -> Trial:
+    """One trial: until `max_distance` m of travel, `max_time` s, or a fall."""
+    goal = np.asarray(goal, dtype=np.float64)
+    obs = env.reset(seed=seed, dynamics=dynamics)
+    expert = is_expert(policy)
+    if expert:
+        policy.reset(env.truth())
+    else:
+        policy.reset()
+        history = ProprioHistory(policy.history)
+        pending: np.ndarray | None = None  # plan requested at the previous tick
+    prev_action: np.ndarray | None = None
+    rec: dict[str, list] = {
+        k: [] for k in ("time", "goal", "vx", "yaw", "contacts", "fallen", "torque")
+    }
+    distance = 0.0
+    last_xy = env.truth().base_pos[:2]
+    n_ticks = round(max_time / env.config.control_dt)
+    for _ in range(n_ticks):
+        if expert:
+            action = policy.act(env.truth(), goal)
+        else:
+            history.push(obs.state, prev_action, goal)
+            states, actions, goals = history.arrays()
+            if pending is None:  # tick 0: bootstrap a_0 from the padded history
+                pending = np.asarray(policy(states, actions, goals))
+            action = np.asarray(pending[0], dtype=np.float64)
+            pending = np.asarray(policy(states, actions, goals))  # a_{t+1} .. a_{t+n}
+        obs = env.step(action)
+        prev_action = action
+        xy = env.data.qpos[:2].copy()
+        distance += float(np.linalg.norm(xy - last_xy))
+        last_xy = xy
+        rec["time"].append(obs.time)
+        rec["goal"].append(goal)
+        rec["vx"].append(obs.base_lin_vel_body[0])
+        rec["yaw"].append(obs.base_ang_vel_body[2])
+        rec["contacts"].append(obs.foot_contacts)
+        rec["fallen"].append(obs.fallen)
+        rec["torque"].append(env.peak_torque.copy())
+        if on_step is not None:
+            on_step(env, obs)
+        if obs.fallen or distance >= max_distance:
+            break
+    return Trial(
+        time=np.array(rec["time"]),
+        goal=np.array(rec["goal"]),
+        vx=np.array(rec["vx"]),
+        yaw_rate=np.array(rec["yaw"]),
+        contacts=np.array(rec["contacts"], dtype=bool),
+        fallen=np.array(rec["fallen"], dtype=bool),
+        torque=np.array(rec["torque"]),
+        distance=distance,
+        dynamics=dynamics,
+    )

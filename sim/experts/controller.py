@@ -1,0 +1,175 @@
+"""A model-based gait controller on the simulator's true state (FACTS.md, "gait prototype").
+
+Per 50 Hz tick: a phase clock picks stance and swing legs; stance feet sweep backward at the
+commanded velocity and yaw rate (with speed and heading feedback); swing feet follow a raised arc
+to a Raibert target with a capture-point term; roll, pitch and height errors become per-leg height
+offsets; analytic IK gives joint targets. Gravity feed-forward on the stance legs and the velocity
+feed-forward are folded into the action, so the action alone reproduces the motion.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol.spaces import CONTROL_DT
+from sim import constants as consts
+from sim.env import TrueState
+from sim.experts import kinematics as kin
+from sim.experts.base import GoalRange
+from sim.experts.gait import GaitSpec, PhaseScheduler
+from sim.experts.swing import swing_height, swing_position
+from sim.pd import fold_feedforward
+
+_SIGN_X = np.sign(kin.HIP_POS[:, 0])  # (4,) +1 front
+_SIGN_Y = np.sign(kin.HIP_POS[:, 1])  # (4,) +1 left
+NOMINAL_FEET_XY = kin.HIP_POS[:, :2] + np.stack([np.zeros(4), kin.SIDE * kin.L0], axis=1)  # (4, 2)
+
+
+@dataclass(frozen=True)
+class FeedbackGains:
+    """Feedback gains of the model-based controller (units per unit of error)."""
+
+    height: float = 0.5  # m of leg extension per m of height error
+    height_i: float = 1.0  # 1/s, integral
+    roll: float = 0.25  # m per rad (× sign of the leg's side)
+    pitch: float = 0.25  # m per rad (× sign of the leg's end)
+    roll_rate: float = 0.02  # m per rad/s
+    pitch_rate: float = 0.02  # m per rad/s
+    heading: float = 2.0  # rad/s per rad of heading error
+    speed: float = 1.0  # extra sweep m/s per m/s of speed error
+    speed_i: float = 1.0  # 1/s
+    speed_clip: float = 0.3  # m/s, largest sweep correction
+    lateral: float = 0.5  # lateral sweep m/s per m/s of lateral drift
+    placement_clip: float = 0.05  # m, Raibert + capture-point offset
+    velocity_filter: float = 0.15  # low-pass weight per tick for the measured velocity
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not np.isfinite(value) or value < 0.0:
+                raise ValueError(f"`{name}` must be finite and >= 0. Got {value}.")
+
+
+class ModelBasedGait:
+    """An expert for one gait. Commanded by goal (vx, yaw_rate, height); acts on `TrueState`."""
+
+    def __init__(
+        self,
+        gait: GaitSpec,
+        goal_range: GoalRange,
+        gains: FeedbackGains | None = None,
+        kp: float = consts.KP_NOMINAL,
+        kd: float = consts.KD_NOMINAL,
+        mass: float = consts.TOTAL_MASS,
+        dt: float = CONTROL_DT,
+    ) -> None:
+        self.name = gait.name
+        self.gait = gait
+        self.goal_range = goal_range
+        self.gains = gains or FeedbackGains()
+        self.kp, self.kd, self.mass, self.dt = kp, kd, mass, dt
+        self.clock = PhaseScheduler(gait)
+        self._feet_xy = NOMINAL_FEET_XY.copy()  # (4, 2) level-body frame
+        self._liftoff_xy = NOMINAL_FEET_XY.copy()
+        self._was_stance = np.ones(4, dtype=bool)
+        self._q_des_prev: np.ndarray | None = None
+        self._v_filt = np.zeros(2)
+        self._speed_i = 0.0
+        self._height_i = 0.0
+        self._yaw_des = 0.0
+
+    def reset(self, truth: TrueState) -> None:
+        self.clock.reset(0.0)
+        self._feet_xy = truth.foot_pos_body[:, :2].copy()
+        self._liftoff_xy = self._feet_xy.copy()
+        self._was_stance = np.ones(4, dtype=bool)
+        self._q_des_prev = None
+        self._v_filt = np.zeros(2)
+        self._speed_i = 0.0
+        self._height_i = 0.0
+        self._yaw_des = truth.yaw
+
+    # ------------------------------------------------------------------ feedback
+    def _velocity_commands(self, truth: TrueState, vx_cmd: float, yaw_cmd: float):
+        g = self.gains
+        c, s = np.cos(truth.yaw), np.sin(truth.yaw)
+        vw = truth.base_lin_vel_world
+        v_heading = np.array([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1]])
+        self._v_filt += g.velocity_filter * (v_heading - self._v_filt)
+        err = vx_cmd - self._v_filt[0]
+        self._speed_i = float(np.clip(self._speed_i + g.speed_i * err * self.dt, -0.2, 0.2))
+        vx_eff = vx_cmd + float(np.clip(g.speed * err + self._speed_i, -g.speed_clip, g.speed_clip))
+        vy_eff = float(np.clip(-g.lateral * self._v_filt[1], -0.2, 0.2))
+        self._yaw_des += yaw_cmd * self.dt
+        yaw_err = (self._yaw_des - truth.yaw + np.pi) % (2.0 * np.pi) - np.pi
+        if abs(yaw_err) > 0.5:  # do not wind up after a large disturbance
+            yaw_err = float(np.clip(yaw_err, -0.5, 0.5))
+            self._yaw_des = truth.yaw + yaw_err
+        yaw_eff = yaw_cmd + float(np.clip(g.heading * yaw_err, -0.5, 0.5))
+        return np.array([vx_eff, vy_eff]), yaw_eff, v_heading
+
+    def _leg_extension(self, truth: TrueState, height_cmd: float) -> np.ndarray:
+        """(4,) leg extension below the hip (m), with height and attitude feedback."""
+        g = self.gains
+        h_err = height_cmd - truth.base_pos[2]
+        self._height_i = float(np.clip(self._height_i + g.height_i * h_err * self.dt, -0.03, 0.03))
+        w = truth.base_ang_vel_body
+        attitude = _SIGN_X * (g.pitch * truth.pitch + g.pitch_rate * w[1]) - _SIGN_Y * (
+            g.roll * truth.roll + g.roll_rate * w[0]
+        )
+        ext = height_cmd - consts.FOOT_RADIUS + g.height * h_err + self._height_i + attitude
+        return np.clip(ext, 0.15, 0.38)
+
+    # ------------------------------------------------------------------ act
+    def act(self, truth: TrueState, goal: np.ndarray) -> np.ndarray:
+        vx_cmd, yaw_cmd, height_cmd = (float(x) for x in goal)
+        gait, g, dt = self.gait, self.gains, self.dt
+        v_eff, yaw_eff, v_meas = self._velocity_commands(truth, vx_cmd, yaw_cmd)
+        ext = self._leg_extension(truth, height_cmd)
+
+        self.clock.advance(dt)  # targets for the end of this tick
+        stance = self.clock.stance()
+        progress = self.clock.progress()
+
+        feet = self._feet_xy
+        # Stance: sweep backward relative to the trunk: −(v + ω × p) dt.
+        sweep = v_eff[None, :] + yaw_eff * np.stack([-feet[:, 1], feet[:, 0]], axis=1)
+        feet = np.where(stance[:, None], feet - sweep * dt, feet)
+        # Swing: from lift-off to the Raibert target with a capture-point term.
+        lifted = ~stance & self._was_stance
+        self._liftoff_xy = np.where(lifted[:, None], self._feet_xy, self._liftoff_xy)
+        v_err = self._v_filt - np.array([vx_cmd, 0.0])
+        t_cp = np.sqrt(max(height_cmd, 0.1) / consts.GRAVITY)
+        placement = np.clip((gait.raibert_gain + t_cp) * v_err, -g.placement_clip, g.placement_clip)
+        nominal = NOMINAL_FEET_XY
+        turn = yaw_eff * np.stack([-nominal[:, 1], nominal[:, 0]], axis=1)
+        touchdown = nominal + 0.5 * gait.stance_time * (v_eff[None, :] + turn) + placement[None, :]
+        swing_xy = swing_position(self._liftoff_xy, touchdown, progress)
+        feet = np.where(stance[:, None], feet, swing_xy)
+        self._feet_xy = feet
+        self._was_stance = stance
+
+        lift = np.where(stance, 0.0, swing_height(progress, gait.step_height))
+        targets = np.concatenate([feet, (-ext + lift)[:, None]], axis=1)  # (4, 3) trunk frame
+        q_des = kin.leg_ik(targets)  # (4, 3)
+        # Velocity feed-forward from the planned motion only: differentiating the feedback terms
+        # would amplify measurement noise into a tick-to-tick oscillation.
+        planned = targets.copy()
+        planned[:, 2] = -(height_cmd - consts.FOOT_RADIUS) + lift
+        q_plan = kin.leg_ik(planned)
+        qd_des = (
+            np.zeros_like(q_des) if self._q_des_prev is None else (q_plan - self._q_des_prev) / dt
+        )
+        self._q_des_prev = q_plan
+
+        # Gravity feed-forward: the stance feet push the nominal weight down along gravity.
+        n_stance = int(stance.sum())
+        tau_ff = np.zeros((4, 3))
+        if n_stance:
+            gravity_body = truth.rotation.T @ np.array([0.0, 0.0, -1.0])
+            force = self.mass * consts.GRAVITY / n_stance * gravity_body  # (3,) N, foot on ground
+            jac = kin.foot_jacobians(truth.joint_pos)  # (4, 3, 3)
+            tau_ff = np.einsum("lij,i->lj", jac, force) * stance[:, None]
+        action = fold_feedforward(q_des, qd_des, tau_ff, self.kp, self.kd)
+        return action.reshape(12)

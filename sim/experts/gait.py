@@ -1,0 +1,75 @@
+"""Gait definitions and the phase clock that schedules stance and swing per leg (FR, FL, RR, RL)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class GaitSpec:
+    """One gait's timing and foot-placement parameters (FACTS.md, model-based prototype)."""
+
+    name: str
+    offsets: tuple[float, float, float, float]  # phase offset per leg, in cycles
+    frequency: float  # Hz
+    duty: float  # stance share of a cycle
+    step_height: float  # m, swing apex above the stance height
+    raibert_gain: float  # s, extra foot placement per m/s of velocity error
+
+    def __post_init__(self) -> None:
+        if len(self.offsets) != 4 or not all(0.0 <= o < 1.0 for o in self.offsets):
+            raise ValueError(f"`offsets` must be 4 values in [0, 1). Got {self.offsets}.")
+        if not self.frequency > 0.0:
+            raise ValueError(f"`frequency` must be > 0. Got {self.frequency}.")
+        if not 0.0 < self.duty < 1.0:
+            raise ValueError(f"`duty` must be in (0, 1). Got {self.duty}.")
+        if self.step_height < 0.0:
+            raise ValueError(f"`step_height` must be >= 0. Got {self.step_height}.")
+
+    @property
+    def stance_time(self) -> float:
+        return self.duty / self.frequency
+
+    @property
+    def swing_time(self) -> float:
+        return (1.0 - self.duty) / self.frequency
+
+
+TROT = GaitSpec("trot", (0.0, 0.5, 0.5, 0.0), 2.5, 0.6, 0.06, 0.0)
+PACE = GaitSpec("pace", (0.0, 0.5, 0.0, 0.5), 3.0, 0.6, 0.08, 0.03)
+BOUND = GaitSpec("bound", (0.0, 0.0, 0.5, 0.5), 3.0, 0.75, 0.08, 0.0)
+PRONK = GaitSpec("pronk", (0.0, 0.0, 0.0, 0.0), 3.5, 0.8, 0.06, 0.0)
+GAITS: dict[str, GaitSpec] = {g.name: g for g in (TROT, PACE, BOUND, PRONK)}
+
+
+class PhaseScheduler:
+    """A phase clock: leg i is in stance while (phase + offset_i) mod 1 < duty.
+
+    `progress` is the fraction done of the current stance or swing, in [0, 1).
+    """
+
+    def __init__(self, gait: GaitSpec, phase: float = 0.0) -> None:
+        self.gait = gait
+        self.phase = phase % 1.0
+        self._offsets = np.array(gait.offsets)
+
+    def reset(self, phase: float = 0.0) -> None:
+        self.phase = phase % 1.0
+
+    def advance(self, dt: float) -> None:
+        self.phase = (self.phase + self.gait.frequency * dt) % 1.0
+
+    def leg_phases(self) -> np.ndarray:
+        return (self.phase + self._offsets) % 1.0  # (4,)
+
+    def stance(self) -> np.ndarray:
+        """(4,) bool, legs scheduled in stance."""
+        return self.leg_phases() < self.gait.duty
+
+    def progress(self) -> np.ndarray:
+        """(4,) fraction of the current stance (stance legs) or swing (swing legs)."""
+        p = self.leg_phases()
+        duty = self.gait.duty
+        return np.where(p < duty, p / duty, (p - duty) / (1.0 - duty))

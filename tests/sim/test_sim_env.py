@@ -1,0 +1,68 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from protocol.spaces import STATE_DIM
+from sim.env import STAND_ACTION, EnvConfig, Go1Env
+from sim.randomization import Dynamics, DynamicsRanges, sample_dynamics
+
+
+@pytest.fixture(scope="module")
+def env() -> Go1Env:
+    return Go1Env(EnvConfig())
+
+
+def test_standing_holds_height(env: Go1Env) -> None:
+    obs = env.reset(seed=0)
+    assert obs.state.shape == (STATE_DIM,) and obs.state.dtype == np.float32
+    for _ in range(100):
+        obs = env.step(STAND_ACTION)
+    assert not obs.fallen
+    assert obs.base_height > 0.24
+    assert np.abs(obs.roll_pitch).max() < 0.03
+    assert obs.foot_contacts.all()
+    np.testing.assert_allclose(obs.state[24:27], [0, 0, -1], atol=0.03)  # projected gravity
+    assert obs.tick == 100 and obs.time == pytest.approx(2.0)
+
+
+def test_reset_is_deterministic_with_noise(env: Go1Env) -> None:
+    dyn = sample_dynamics(np.random.default_rng(3))
+    runs = []
+    for _ in range(2):
+        obs = env.reset(seed=5, dynamics=dyn)
+        states = [obs.state]
+        for _ in range(10):
+            states.append(env.step(STAND_ACTION).state)
+        runs.append(np.stack(states))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_payload_and_friction_are_applied_and_undone(env: Go1Env) -> None:
+    trunk = env.model.body("trunk").id
+    env.reset(seed=0, dynamics=Dynamics(payload=1.5, friction=0.4))
+    assert env.model.body_mass[trunk] == pytest.approx(5.204 + 1.5)
+    assert env.model.geom("FR_foot").friction[0] == pytest.approx(0.4)
+    env.reset(seed=0)
+    assert env.model.body_mass[trunk] == pytest.approx(5.204)
+
+
+def test_bad_inputs_raise() -> None:
+    with pytest.raises(ValueError, match="control_dt"):
+        EnvConfig(control_dt=0.003)
+    with pytest.raises(ValueError, match="friction"):
+        Dynamics(friction=0.0)
+    with pytest.raises(ValueError, match="gain_scale"):
+        DynamicsRanges(gain_scale=(1.2, 0.8))
+    env = Go1Env()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(np.zeros(3))
+
+
+def test_sampled_dynamics_in_ranges() -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        d = sample_dynamics(rng)
+        assert 0.8 <= d.kp_scale <= 1.2 and 0.0 <= d.payload <= 1.5 and 0.4 <= d.friction <= 1.2
+    assert len(d.to_array()) == len(Dynamics.field_names())

@@ -1,0 +1,73 @@
+"""Rollout timing with a sequence policy, policy resolution, and a short expert evaluation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.env import STAND_ACTION, Go1Env
+from sim.evaluation.cli import evaluate, markdown_table
+from sim.evaluation.policies import register_policy_resolver, resolve_policy
+from sim.evaluation.rollout import rollout
+from sim.evaluation.suites import SUITES, trial_dynamics
+from sim.randomization import Dynamics
+
+
+class RecordingPolicy:
+    """Stands still; plan k is STAND_ACTION + 1e-3·k so the applied plan index is visible."""
+
+    history = 4
+    horizon = 3
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def reset(self) -> None:
+        self.calls.clear()
+
+    def __call__(self, states, prev_actions, goals):
+        assert states.shape == (4, 30) and prev_actions.shape == (4, 12) and goals.shape == (4, 3)
+        self.calls.append((states.copy(), prev_actions.copy()))
+        k = len(self.calls) - 1
+        return np.tile(STAND_ACTION + 1e-3 * k, (self.horizon, 1))
+
+
+def test_sequence_policy_timing() -> None:
+    env = Go1Env()
+    policy = RecordingPolicy()
+    trial = rollout(env, policy, np.array([0.0, 0.0, 0.27]), Dynamics(), seed=0, max_time=0.2)
+    assert len(trial.time) == 10 and not trial.fell
+    # Tick 0: bootstrap + one request from the same padded history; then one request per tick.
+    assert len(policy.calls) == 11
+    np.testing.assert_array_equal(policy.calls[0][0], policy.calls[1][0])
+    np.testing.assert_allclose(policy.calls[0][1], np.tile(STAND_ACTION, (4, 1)), rtol=1e-6)
+    # At tick t the newest token's previous action is a_{t-1} = first action of plan t-1.
+    for t in range(1, 10):
+        newest_prev_action = policy.calls[t + 1][1][-1]
+        np.testing.assert_allclose(newest_prev_action, STAND_ACTION + 1e-3 * (t - 1), atol=1e-6)
+
+
+def test_policy_resolution() -> None:
+    assert resolve_policy("expert:trot").name == "trot"
+    with pytest.raises(ValueError, match="policy"):
+        resolve_policy("expert:moonwalk")
+    with pytest.raises(ValueError, match="PREFIX"):
+        resolve_policy("nothing")
+    register_policy_resolver("fake", lambda rest: RecordingPolicy())
+    assert isinstance(resolve_policy("fake:x"), RecordingPolicy)
+
+
+def test_trial_dynamics_are_seeded() -> None:
+    assert trial_dynamics(0, 1, 2) == trial_dynamics(0, 1, 2)
+    assert trial_dynamics(0, 1, 2) != trial_dynamics(0, 1, 3)
+    assert trial_dynamics(0, 0, 0, push=True).kick_interval > 0
+    assert trial_dynamics(0, 0, 0, friction=0.5).friction == 0.5
+
+
+def test_short_expert_evaluation() -> None:
+    results = evaluate("expert:trot", SUITES["smoke"], trials=1, duration=5.0)
+    (r,) = results
+    assert r["stability_pct"] == 100.0
+    assert r["ev_pct_mean"] < 15.0
+    assert r["gait_share"].get("trot", 0.0) > 0.5
+    assert "forward_0.5" in markdown_table("expert:trot", results)

@@ -1,0 +1,36 @@
+"""Every registered expert walks 5 s on nominal dynamics, and its action is finite and folded."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.env import Go1Env
+from sim.experts import EXPERTS
+
+
+@pytest.mark.parametrize("name", sorted(EXPERTS))
+def test_expert_walks_five_seconds(name: str) -> None:
+    env = Go1Env()
+    expert = EXPERTS[name]()
+    lo, hi = expert.goal_range.vx
+    goal = np.array([min(max(0.4, lo), hi), 0.0, 0.27])
+    assert expert.goal_range.contains(goal)
+    env.reset(seed=0)
+    expert.reset(env.truth())
+    vx = []
+    for tick in range(250):
+        action = expert.act(env.truth(), goal)
+        assert action.shape == (12,) and np.all(np.isfinite(action))
+        obs = env.step(action)
+        assert not obs.fallen, f"{name} fell at tick {tick}"
+        if obs.time > 2.0:
+            vx.append(obs.base_lin_vel_body[0])
+    assert np.mean(vx) == pytest.approx(goal[0], rel=0.25)
+
+
+def test_trot_and_pace_cover_the_walking_range() -> None:
+    for name in ("trot", "pace"):
+        r = EXPERTS[name]().goal_range
+        assert r.vx[0] <= 0.3 and r.vx[1] >= 0.7
+        assert r.yaw_rate[0] <= -0.3 and r.yaw_rate[1] >= 0.3

@@ -1,0 +1,90 @@
+"""Delayed-input windows: exact indices and padding on hand-made episodes, zarr loading, split."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trainer.dataset import LocomotionDataset, WindowSampler, load_zarr, split_episodes
+
+STAND = -1.0
+
+
+def _hand_made() -> LocomotionDataset:
+    # Two episodes of lengths 4 and 3; every value encodes its global row (state r = r, action
+    # r = 100 + r, goal r = 200 + r), so gathered values read back as indices.
+    n = 7
+    rows = np.arange(n, dtype=np.float32)[:, None]
+    return LocomotionDataset(
+        states=np.repeat(rows, 2, axis=1),
+        actions=100 + rows,
+        goals=200 + rows,
+        episode_ends=np.array([4, 7]),
+        stand_action=np.array([STAND], dtype=np.float32),
+    )
+
+
+def test_window_indices_and_padding_exact() -> None:
+    data = _hand_made()
+    sampler = WindowSampler(data, np.array([0, 1]), history=3, horizon=2)
+    # Targets t = 1..3 in episode 0 (rows 0-3) and t = 1..2 in episode 1 (rows 4-6).
+    assert len(sampler) == 5
+    batch = {k: v.numpy() for k, v in sampler.batch(np.arange(5)).items()}
+    # Episode 0, t=1: tokens k = -2, -1, 0 -> all token 0 = (s_0, a_-1); goals g_0; targets a_1, a_2.
+    np.testing.assert_array_equal(batch["state"][0, :, 0], [0, 0, 0])
+    np.testing.assert_array_equal(batch["prev_action"][0, :, 0], [STAND, STAND, STAND])
+    np.testing.assert_array_equal(batch["goal"][0, :, 0], [200, 200, 200])
+    np.testing.assert_array_equal(batch["action"][0, :, 0], [101, 102])
+    # t=2: k = -1, 0, 1 -> s (0, 0, 1), a_{k-1} (stand, stand, a_0).
+    np.testing.assert_array_equal(batch["state"][1, :, 0], [0, 0, 1])
+    np.testing.assert_array_equal(batch["prev_action"][1, :, 0], [STAND, STAND, 100])
+    np.testing.assert_array_equal(batch["action"][1, :, 0], [102, 103])
+    # t=3 (last tick): k = 0, 1, 2; the second target is past the end -> repeats a_3.
+    np.testing.assert_array_equal(batch["state"][2, :, 0], [0, 1, 2])
+    np.testing.assert_array_equal(batch["prev_action"][2, :, 0], [STAND, 100, 101])
+    np.testing.assert_array_equal(batch["goal"][2, :, 0], [200, 201, 202])
+    np.testing.assert_array_equal(batch["action"][2, :, 0], [103, 103])
+    # Episode 1 never reads episode 0's rows: t=1 pads with its own token 0 (row 4).
+    np.testing.assert_array_equal(batch["state"][3, :, 0], [4, 4, 4])
+    np.testing.assert_array_equal(batch["prev_action"][3, :, 0], [STAND, STAND, STAND])
+    np.testing.assert_array_equal(batch["action"][3, :, 0], [105, 106])
+    np.testing.assert_array_equal(batch["state"][4, :, 0], [4, 4, 5])
+    np.testing.assert_array_equal(batch["prev_action"][4, :, 0], [STAND, STAND, 104])
+    np.testing.assert_array_equal(batch["action"][4, :, 0], [106, 106])
+
+
+def test_window_matches_the_robot_request_timing() -> None:
+    # Long history inside an episode: tokens (s_k, a_{k-1}) for k = t-h .. t-1, targets a_t..
+    data = _hand_made()
+    idx = WindowSampler(data, np.array([0]), history=2, horizon=1).indices(np.array([2]))
+    np.testing.assert_array_equal(idx["state"], [[1, 2]])
+    np.testing.assert_array_equal(idx["prev_action"], [[0, 1]])
+    np.testing.assert_array_equal(idx["action"], [[3]])
+
+
+def test_epoch_order_is_seeded_and_sharded() -> None:
+    sampler = WindowSampler(_hand_made(), np.array([0, 1]), history=3, horizon=2)
+    a, b = sampler.epoch_order(0, 0), sampler.epoch_order(0, 0)
+    np.testing.assert_array_equal(a, b)
+    shards = [sampler.epoch_order(0, 0, rank=r, world=2) for r in range(2)]
+    np.testing.assert_array_equal(np.sort(np.concatenate(shards)), np.arange(len(sampler)))
+
+
+def test_split_is_seeded_by_episode() -> None:
+    train, val = split_episodes(20, 0.2, seed=3)
+    assert len(val) == 4 and set(train).isdisjoint(val) and len(train) + len(val) == 20
+    np.testing.assert_array_equal(split_episodes(20, 0.2, seed=3)[1], val)
+    assert len(split_episodes(1, 0.2, seed=0)[1]) == 0
+
+
+def test_load_zarr_layout(synthetic_zarr) -> None:
+    data = load_zarr(synthetic_zarr)
+    assert data.states.shape == (512, 30) and data.actions.shape == (512, 12)
+    assert data.info()["fingerprint"] == "synthetic-test"
+    assert data.info()["pd_gains"] == {"kp": 40.0, "kd": 1.0}
+
+
+def test_dataset_rejects_inconsistent_episode_ends() -> None:
+    d = _hand_made()
+    with pytest.raises(ValueError, match="episode_ends"):
+        LocomotionDataset(d.states, d.actions, d.goals, np.array([4, 6]), d.stand_action)

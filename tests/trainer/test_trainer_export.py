@@ -1,0 +1,100 @@
+"""ONNX export: parity with DiffusionPolicy.sample, signature, metadata, single-file weights."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import pytest
+import torch
+
+from protocol.spaces import CHECKPOINT_METADATA_KEYS, ONNX_INPUTS, ONNX_METADATA_KEY, ONNX_OUTPUTS
+from trainer.config import get_config
+from trainer.export import export_random_checkpoint, export_run, random_policy, read_metadata
+from trainer.train import train
+
+CASES = [("tiny", "ddpm", 10), ("tiny", "ddim", 5), ("tiny/tf-rhc", None, 1)]
+
+
+def _feed(batch: int, steps: int, seed: int = 0) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    home = np.tile([0.0, 0.9, -1.8], 4)
+    state = np.concatenate(
+        [home + 0.2 * rng.normal(size=(batch, 8, 12)), rng.normal(size=(batch, 8, 18))], axis=-1
+    )
+    return {
+        "state_history": state.astype(np.float32),
+        "action_history": (home + 0.2 * rng.normal(size=(batch, 8, 12))).astype(np.float32),
+        "goal_history": np.tile([0.4, 0.1, 0.26], (batch, 8, 1)).astype(np.float32),
+        "noise": rng.normal(size=(batch, steps, 4, 12)).astype(np.float32),
+    }
+
+
+@pytest.mark.parametrize(("config", "sampler", "steps"), CASES)
+def test_onnx_matches_policy_sample(tmp_path, config: str, sampler: str | None, steps: int) -> None:
+    path = export_random_checkpoint(tmp_path / "m.onnx", config, sampler=sampler, seed=1)
+    policy = random_policy(config, seed=1)
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    assert [i.name for i in sess.get_inputs()] == list(ONNX_INPUTS)
+    assert [o.name for o in sess.get_outputs()] == list(ONNX_OUTPUTS)
+    for batch in (1, 5):  # the batch axis is dynamic
+        feed = _feed(batch, steps, seed=batch)
+        (out,) = sess.run(None, feed)
+        with torch.no_grad():
+            ref = policy.sample(*(torch.from_numpy(feed[k]) for k in ONNX_INPUTS), sampler=sampler)
+        assert out.shape == (batch, 4, 12)
+        np.testing.assert_allclose(out, ref.numpy(), atol=1e-4, rtol=0)
+    assert read_metadata(path)["sampling_steps"] == steps
+
+
+def test_noise_changes_ddpm_but_not_regression(tmp_path) -> None:
+    for config, sampler, steps in (CASES[0], CASES[2]):
+        sess = ort.InferenceSession(
+            str(export_random_checkpoint(tmp_path / "m.onnx", config, sampler=sampler)),
+            providers=["CPUExecutionProvider"],
+        )
+        feed = _feed(2, steps)
+        a = sess.run(None, feed)[0]
+        b = sess.run(None, {**feed, "noise": feed["noise"] + 1.0})[0]
+        assert np.allclose(a, b) == (sampler is None)
+
+
+def test_metadata_complete_and_weights_in_one_file(tmp_path) -> None:
+    path = export_random_checkpoint(tmp_path / "m.onnx", "tiny")
+    assert [p.name for p in tmp_path.iterdir()] == ["m.onnx"]
+    model = onnx.load(str(path))
+    onnx.checker.check_model(model)
+    assert max(o.version for o in model.opset_import if o.domain in ("", "ai.onnx")) >= 17
+    meta = json.loads({p.key: p.value for p in model.metadata_props}[ONNX_METADATA_KEY])
+    assert set(CHECKPOINT_METADATA_KEYS) <= set(meta)
+    assert meta["format_version"] == 1 and meta["action_mode"] == "absolute"
+    assert (meta["history"], meta["horizon"], meta["train_steps"], meta["sampler"]) == (
+        8,
+        4,
+        10,
+        "ddpm",
+    )
+    assert set(meta["goal_ranges"]) == {"vx", "yaw_rate", "height"}
+    assert len(meta["stand_action"]) == 12 and meta["name"] == "m"
+
+
+def test_exported_layers_are_not_merged(tmp_path) -> None:
+    # Identical layers would be deduplicated into shared initializers by the exporter.
+    path = export_random_checkpoint(tmp_path / "m.onnx", "tiny")
+    n_params = sum(p.numel() for p in random_policy("tiny").network.parameters())
+    n_init = sum(int(np.prod(t.dims)) for t in onnx.load(str(path)).graph.initializer)
+    assert n_init >= 0.9 * n_params
+
+
+def test_export_run_from_a_training_run(synthetic_zarr, tmp_path) -> None:
+    cfg = get_config("tiny")
+    cfg.train = dataclasses.replace(cfg.train, samples=64, batch_size=32, val_fraction=0.25)
+    train(synthetic_zarr, cfg, tmp_path / "run", progress=False)
+    path = export_run(tmp_path / "run", tmp_path / "ck" / "tiny.onnx", sampler="ddim", steps=5)
+    meta = read_metadata(path)
+    assert meta["dataset_fingerprint"] == "synthetic-test" and meta["sampler"] == "ddim"
+    assert meta["pd_gains"] == {"kp": 40.0, "kd": 1.0}
+    assert meta["train_config"]["name"] == "tiny"

@@ -1,0 +1,103 @@
+"""`diffuseloco train` and `diffuseloco export`; torch is imported only inside the commands.
+
+diffuseloco train --data data/smoke.zarr --config small --out runs/small --samples 200000
+diffuseloco export runs/small --out checkpoints/small.onnx [--sampler ddim --steps 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import os
+from pathlib import Path
+
+logger = logging.getLogger(__name__)
+
+
+def _env_int(name: str) -> int | None:
+    value = os.environ.get(name)
+    return int(value) if value else None
+
+
+def _train(args: argparse.Namespace) -> int:
+    from trainer.config import get_config
+    from trainer.train import train
+
+    cfg = get_config(args.config)
+    overrides: dict = {}
+    if args.samples is not None:
+        overrides["samples"] = args.samples
+    if args.epochs is not None:
+        overrides["epochs"] = args.epochs
+    for name in ("batch_size", "seed", "lr", "num_threads"):
+        value = getattr(args, name)
+        if value is not None:
+            overrides[name] = value
+    cfg.train = dataclasses.replace(cfg.train, **overrides)
+    out = Path(args.out)
+    if (out / "last.pt").is_file() and not args.resume:
+        logger.info(
+            "%s/last.pt exists: resuming (pass --resume to say so, --out elsewhere to restart)", out
+        )
+    try:
+        summary = train(
+            args.data, cfg, out, resume=True, device=args.device, progress=not args.no_progress
+        )
+    except KeyboardInterrupt:
+        print(f"interrupted; resume with the same command (checkpoint in {out / 'last.pt'})")
+        return 130
+    print(
+        f"trained {summary['step']}/{summary['total_steps']} steps "
+        f"({summary['samples_seen']} samples) into {summary['run_dir']}: {summary['metrics']}"
+    )
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from trainer.export import export_run
+
+    out = Path(args.out) if args.out else Path("checkpoints") / f"{Path(args.run_dir).name}.onnx"
+    path = export_run(args.run_dir, out, sampler=args.sampler, steps=args.steps)
+    print(f"wrote {path}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from trainer.config import config_names
+
+    p = sub.add_parser("train", help="train a DiffuseLoco policy on a zarr dataset")
+    p.add_argument(
+        "--data",
+        required="DIFFUSELOCO_DATA" not in os.environ,
+        default=os.environ.get("DIFFUSELOCO_DATA"),
+        help="zarr dataset path (env DIFFUSELOCO_DATA)",
+    )
+    p.add_argument(
+        "--config", default=os.environ.get("DIFFUSELOCO_CONFIG", "walk"), choices=config_names()
+    )
+    p.add_argument("--out", required=True, help="run directory (resumed when it holds last.pt)")
+    budget = p.add_mutually_exclusive_group()
+    budget.add_argument(
+        "--samples", type=int, default=_env_int("DIFFUSELOCO_SAMPLES"), help="budget in samples"
+    )
+    budget.add_argument("--epochs", type=float, default=None, help="budget in epochs")
+    p.add_argument("--batch-size", dest="batch_size", type=int, default=None)
+    p.add_argument("--lr", type=float, default=None)
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument(
+        "--num-threads", dest="num_threads", type=int, default=None, help="CPU threads (0: all)"
+    )
+    p.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
+    p.add_argument(
+        "--resume", action="store_true", help="resume from OUT/last.pt (automatic when it exists)"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    p.set_defaults(func=_train)
+
+    e = sub.add_parser("export", help="export a training run to an ONNX checkpoint")
+    e.add_argument("run_dir", help="training run directory (holds last.pt)")
+    e.add_argument("--out", default=None, help="output .onnx (default checkpoints/RUN.onnx)")
+    e.add_argument("--sampler", choices=("ddpm", "ddim"), default=None)
+    e.add_argument("--steps", type=int, default=None, help="sampling steps (DDIM)")
+    e.set_defaults(func=_export)

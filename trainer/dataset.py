@@ -1,0 +1,187 @@
+"""The offline dataset (zarr replay buffer written by sim/) and the delayed-input window sampler.
+
+Layout (diffusion_policy replay buffer): `data/state` (N, 30) s_t measured at tick t,
+`data/action` (N, 12) a_t applied right after measuring s_t, `data/goal` (N, 3) g_t,
+`meta/episode_ends` (E,) exclusive cumulative ends; root attrs `stand_action` (a_{-1}),
+`goal_ranges`, `default_goal`, `pd_gains`, `fingerprint`, `expert_names`.
+
+Window for a target tick t of an episode (DESIGN.md section 4: the request sent right after
+measuring s_{t-1} carries tokens up to (s_{t-1}, a_{t-2}) and asks for a_t .. a_{t+n-1}):
+
+- I/O tokens k = t-h .. t-1 pair s_k with a_{k-1}; goals g_k for the same k;
+- targets a_t .. a_{t+n-1};
+- padding: token k < 0 repeats token 0 = (s_0, stand_action) and g_0; a_{-1} = stand_action;
+  targets past the episode end repeat its last action.
+
+Targets start at t = 1: at t = 0 the window would be all padding, identical to the window of t = 1,
+with a different target. All windows are index arithmetic over arrays held in RAM.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class LocomotionDataset:
+    """The whole dataset in RAM plus its metadata."""
+
+    states: np.ndarray  # (N, ds) float32
+    actions: np.ndarray  # (N, da) float32
+    goals: np.ndarray  # (N, dg) float32
+    episode_ends: np.ndarray  # (E,) int64, exclusive cumulative
+    stand_action: np.ndarray  # (da,) float32, a_{-1}
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = self.states.shape[0]
+        if self.actions.shape[0] != n or self.goals.shape[0] != n:
+            raise ValueError(
+                f"`data/*` arrays must share their length. Got state {self.states.shape}, "
+                f"action {self.actions.shape}, goal {self.goals.shape}."
+            )
+        ends = self.episode_ends
+        if ends.ndim != 1 or ends.size == 0 or int(ends[-1]) != n or np.any(np.diff(ends) <= 0):
+            raise ValueError(
+                f"`meta/episode_ends` must increase strictly and end at {n}. Got {ends[-5:]}."
+            )
+        if self.stand_action.shape != (self.actions.shape[1],):
+            raise ValueError(
+                f"`stand_action` must have shape ({self.actions.shape[1]},). "
+                f"Got {self.stand_action.shape}."
+            )
+
+    @property
+    def num_episodes(self) -> int:
+        return int(self.episode_ends.shape[0])
+
+    @property
+    def episode_starts(self) -> np.ndarray:
+        return np.concatenate([[0], self.episode_ends[:-1]]).astype(np.int64)
+
+    @property
+    def fingerprint(self) -> str:
+        if self.attrs.get("fingerprint"):
+            return str(self.attrs["fingerprint"])
+        h = hashlib.sha256()
+        for arr in (self.episode_ends, self.states[:: max(1, len(self.states) // 1000)]):
+            h.update(np.ascontiguousarray(arr).tobytes())
+        return "sha256:" + h.hexdigest()[:16]
+
+    def info(self) -> dict[str, Any]:
+        """Metadata the run dir and the checkpoint carry."""
+        return {
+            "fingerprint": self.fingerprint,
+            "goal_ranges": self.attrs.get("goal_ranges"),
+            "default_goal": self.attrs.get("default_goal"),
+            "pd_gains": self.attrs.get("pd_gains"),
+            "stand_action": self.attrs.get("stand_action") or self.stand_action.tolist(),
+            "expert_names": self.attrs.get("expert_names"),
+            "num_samples": int(self.states.shape[0]),
+            "num_episodes": self.num_episodes,
+        }
+
+
+def _jsonable(value: Any) -> Any:
+    return json.loads(json.dumps(value, default=lambda o: np.asarray(o).tolist()))
+
+
+def load_zarr(path: str | Path) -> LocomotionDataset:
+    """Read a replay-buffer zarr fully into RAM."""
+    import zarr
+
+    root = zarr.open_group(str(path), mode="r")
+    attrs = _jsonable(dict(root.attrs))
+    actions = np.asarray(root["data/action"][:], dtype=np.float32)
+    if "stand_action" in attrs:
+        stand = np.asarray(attrs["stand_action"], dtype=np.float32)
+    else:
+        logger.warning("%s has no `stand_action` attribute; using the first action", path)
+        stand = actions[0].copy()
+    return LocomotionDataset(
+        states=np.asarray(root["data/state"][:], dtype=np.float32),
+        actions=actions,
+        goals=np.asarray(root["data/goal"][:], dtype=np.float32),
+        episode_ends=np.asarray(root["meta/episode_ends"][:], dtype=np.int64),
+        stand_action=stand,
+        attrs=attrs,
+    )
+
+
+def split_episodes(
+    num_episodes: int, val_fraction: float, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Seeded split of episode ids into (train, val); val is empty for a single episode."""
+    order = np.random.default_rng(seed).permutation(num_episodes)
+    n_val = 0
+    if val_fraction > 0 and num_episodes > 1:
+        n_val = min(max(int(round(num_episodes * val_fraction)), 1), num_episodes - 1)
+    return np.sort(order[n_val:]), np.sort(order[:n_val])
+
+
+class WindowSampler:
+    """Delayed-input windows over a set of episodes; batches are gathered in numpy, no workers."""
+
+    def __init__(
+        self, data: LocomotionDataset, episodes: np.ndarray, history: int, horizon: int
+    ) -> None:
+        self.history, self.horizon = history, horizon
+        starts, ends = data.episode_starts[episodes], data.episode_ends[episodes]
+        lengths = ends - starts
+        # One sample per target tick t = 1 .. L-1 of each selected episode.
+        counts = np.maximum(lengths - 1, 0)
+        self._start = np.repeat(starts, counts)  # (M,) global index of the episode's tick 0
+        self._length = np.repeat(lengths, counts)  # (M,)
+        offsets = np.cumsum(counts) - counts
+        self._t = np.arange(int(counts.sum())) - np.repeat(offsets, counts) + 1  # (M,) local t
+        self._states = data.states
+        self._goals = data.goals
+        # Row N holds a_{-1} = stand_action, so padded previous actions are one gather.
+        self._actions_padded = np.concatenate([data.actions, data.stand_action[None]], axis=0)
+        self._stand_row = data.actions.shape[0]
+
+    def __len__(self) -> int:
+        return int(self._t.shape[0])
+
+    def indices(self, sample_ids: np.ndarray) -> dict[str, np.ndarray]:
+        """Global row indices of each window: state/goal (B,h), prev_action (B,h), action (B,n)."""
+        start = self._start[sample_ids][:, None]
+        length = self._length[sample_ids][:, None]
+        t = self._t[sample_ids][:, None]
+        k = t + np.arange(-self.history, 0)[None, :]  # (B, h) local tick of each I/O token
+        k_tok = np.maximum(k, 0)  # k < 0 repeats token 0
+        prev = k_tok - 1  # a_{k-1}; -1 means a_{-1} = stand_action
+        prev_rows = np.where(prev < 0, self._stand_row, start + prev)
+        target = np.minimum(t + np.arange(self.horizon)[None, :], length - 1)  # (B, n)
+        return {
+            "state": start + k_tok,
+            "prev_action": prev_rows,
+            "goal": start + k_tok,
+            "action": start + target,
+        }
+
+    def batch(self, sample_ids: np.ndarray, device: torch.device | str = "cpu") -> dict:
+        """Raw-unit batch {state (B,h,ds), prev_action (B,h,da), goal (B,h,dg), action (B,n,da)}."""
+        idx = self.indices(np.asarray(sample_ids))
+        arrays = {
+            "state": self._states[idx["state"]],
+            "prev_action": self._actions_padded[idx["prev_action"]],
+            "goal": self._goals[idx["goal"]],
+            "action": self._actions_padded[idx["action"]],
+        }
+        return {k: torch.from_numpy(v).to(device, non_blocking=True) for k, v in arrays.items()}
+
+    def epoch_order(self, seed: int, epoch: int, rank: int = 0, world: int = 1) -> np.ndarray:
+        """Seeded permutation of sample ids for one epoch, sharded round-robin across ranks."""
+        perm = np.random.default_rng([seed, epoch]).permutation(len(self))
+        return perm[rank::world]

@@ -1,0 +1,267 @@
+"""Export a policy to one self-contained ONNX checkpoint (DESIGN.md section 6).
+
+Run:
+    diffuseloco export runs/NAME --out checkpoints/NAME.onnx [--sampler ddpm|ddim --steps S]
+
+The graph is a trace of `DiffusionPolicy.sample`: input normalization, the I/O and goal encoders
+and the memory-side cross-attention K/V once per call, all S denoising steps unrolled (timestep
+tokens constant-folded), un-normalization of the output. Inputs/outputs follow
+`protocol.spaces.ONNX_INPUTS/ONNX_OUTPUTS` with a dynamic batch axis; metadata is JSON under
+`metadata_props[ONNX_METADATA_KEY]`. Uses the legacy TorchScript exporter (`dynamo=False`): the
+dynamo exporter is slow on unrolled graphs and writes external weights (FACTS.md).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import io
+import json
+import logging
+import warnings
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from protocol.spaces import (
+    ACTION_MODE,
+    CHECKPOINT_METADATA_KEYS,
+    GOAL_FIELDS,
+    ONNX_INPUTS,
+    ONNX_METADATA_KEY,
+    ONNX_OUTPUTS,
+)
+from protocol.version import PROTOCOL_VERSION
+from trainer.config import ExperimentConfig, get_config
+from trainer.policy import DiffusionPolicy
+from trainer.rundir import atomic_write_bytes, load_run
+
+logger = logging.getLogger(__name__)
+
+FORMAT_VERSION = 1
+OPSET = 17
+
+# Used when a run's dataset carried no such attribute, and for random test checkpoints.
+DEFAULT_GOAL_RANGES: dict[str, list[float]] = {
+    "vx": [0.0, 0.8],
+    "yaw_rate": [-0.5, 0.5],
+    "height": [0.22, 0.30],
+}
+DEFAULT_GOAL: dict[str, float] = {"vx": 0.0, "yaw_rate": 0.0, "height": 0.26}
+DEFAULT_PD_GAINS: dict[str, float] = {"kp": 40.0, "kd": 1.0}
+# Go1 home pose per leg (hip, thigh, calf), FR, FL, RR, RL.
+HOME_POSE: tuple[float, ...] = (0.0, 0.9, -1.8) * 4
+
+
+class ExportGraph(nn.Module):
+    """`DiffusionPolicy.sample` with the sampler fixed, in the checkpoint's I/O order."""
+
+    def __init__(self, policy: DiffusionPolicy, sampler: str, steps: int) -> None:
+        super().__init__()
+        self.policy, self.sampler, self.steps = policy, sampler, steps
+
+    def forward(
+        self,
+        state_history: torch.Tensor,
+        action_history: torch.Tensor,
+        goal_history: torch.Tensor,
+        noise: torch.Tensor,
+    ) -> torch.Tensor:
+        actions = self.policy.sample(
+            state_history,
+            action_history,
+            goal_history,
+            noise,
+            sampler=self.sampler,
+            steps=self.steps,
+        )
+        if self.sampler == "none":
+            # Keep `noise` a live graph input (the signature is fixed); adds exactly zero.
+            actions = actions + 0.0 * noise[:, :1, :, :].sum(dim=(1, 2), keepdim=True)[:, 0]
+        return actions
+
+
+def resolve_sampler(
+    policy: DiffusionPolicy, sampler: str | None, steps: int | None
+) -> tuple[str, int]:
+    if not policy.is_diffusion:
+        if sampler not in (None, "none"):
+            raise ValueError(f"`sampler` must be 'none' for a regression policy. Got {sampler!r}.")
+        return "none", 1
+    sampler = sampler or policy.config.sampler
+    if sampler not in ("ddpm", "ddim"):
+        raise ValueError(f"`sampler` must be 'ddpm' or 'ddim'. Got {sampler!r}.")
+    k = policy.schedule.num_train_timesteps
+    if sampler == "ddpm":
+        if steps not in (None, k):
+            raise ValueError(f"`steps` must be {k} (= training steps) for DDPM. Got {steps}.")
+        return sampler, k
+    steps = policy.sampling_steps(sampler, steps)
+    if not 0 < steps <= k:
+        raise ValueError(f"`steps` must lie in [1, {k}] for DDIM. Got {steps}.")
+    return sampler, steps
+
+
+def build_metadata(
+    policy: DiffusionPolicy,
+    config: ExperimentConfig,
+    dataset_info: dict[str, Any],
+    sampler: str,
+    steps: int,
+    name: str,
+) -> dict[str, Any]:
+    mc = policy.config
+    meta = {
+        "format_version": FORMAT_VERSION,
+        "protocol_version": PROTOCOL_VERSION,
+        "state_dim": mc.state_dim,
+        "action_dim": mc.action_dim,
+        "goal_dim": mc.goal_dim,
+        "history": mc.history,
+        "horizon": mc.horizon,
+        "sampler": sampler,
+        "sampling_steps": steps,
+        "train_steps": mc.train_steps,
+        "goal_ranges": dataset_info.get("goal_ranges") or DEFAULT_GOAL_RANGES,
+        "action_mode": ACTION_MODE,
+        "pd_gains": dataset_info.get("pd_gains") or DEFAULT_PD_GAINS,
+        "default_goal": dataset_info.get("default_goal") or DEFAULT_GOAL,
+        "train_config": config.to_dict(),
+        "dataset_fingerprint": dataset_info.get("fingerprint") or "none",
+        "stand_action": dataset_info.get("stand_action") or list(HOME_POSE),
+        "name": name,
+        "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "goal_fields": list(GOAL_FIELDS),
+    }
+    missing = [k for k in CHECKPOINT_METADATA_KEYS if k not in meta]
+    if missing:
+        raise RuntimeError(f"metadata is missing {missing}")
+    return meta
+
+
+def export_policy(
+    policy: DiffusionPolicy,
+    out_path: str | Path,
+    *,
+    config: ExperimentConfig,
+    dataset_info: dict[str, Any] | None = None,
+    sampler: str | None = None,
+    steps: int | None = None,
+    name: str | None = None,
+) -> Path:
+    """Trace `policy.sample` into `out_path` (single file, opset 17) with its metadata."""
+    import onnx
+
+    out_path = Path(out_path)
+    sampler, steps = resolve_sampler(policy, sampler, steps)
+    policy = policy.cpu().eval()
+    graph = ExportGraph(policy, sampler, steps).eval()
+    mc = policy.config
+    b = 2  # any batch; the axis is dynamic
+    example = (
+        torch.zeros(b, mc.history, mc.state_dim),
+        torch.zeros(b, mc.history, mc.action_dim),
+        torch.zeros(b, mc.history, mc.goal_dim),
+        torch.zeros(b, steps, mc.horizon, mc.action_dim),
+    )
+    dynamic = {k: {0: "batch"} for k in (*ONNX_INPUTS, *ONNX_OUTPUTS)}
+    buf = io.BytesIO()
+    fastpath = torch.backends.mha.get_fastpath_enabled()
+    torch.backends.mha.set_fastpath_enabled(False)
+    try:
+        with torch.no_grad(), warnings.catch_warnings():
+            # Shapes, steps and schedule constants are fixed at export time on purpose.
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
+            torch.onnx.export(
+                graph,
+                example,
+                buf,
+                input_names=list(ONNX_INPUTS),
+                output_names=list(ONNX_OUTPUTS),
+                dynamic_axes=dynamic,
+                opset_version=OPSET,
+                do_constant_folding=True,
+                dynamo=False,
+            )
+    finally:
+        torch.backends.mha.set_fastpath_enabled(fastpath)
+    model = onnx.load_from_string(buf.getvalue())
+    meta = build_metadata(policy, config, dataset_info or {}, sampler, steps, name or out_path.stem)
+    entry = model.metadata_props.add()
+    entry.key, entry.value = ONNX_METADATA_KEY, json.dumps(meta, sort_keys=True)
+    model.producer_name = "diffuseloco.trainer"
+    onnx.checker.check_model(model)
+    atomic_write_bytes(out_path, model.SerializeToString())
+    logger.info("exported %s (%s, %d steps) to %s", config.name, sampler, steps, out_path)
+    return out_path
+
+
+def export_run(
+    run_dir: str | Path, out_path: str | Path, sampler: str | None = None, steps: int | None = None
+) -> Path:
+    """Export the EMA weights of a training run."""
+    run = load_run(run_dir)
+    return export_policy(
+        run.policy,
+        out_path,
+        config=run.config,
+        dataset_info=run.dataset_info,
+        sampler=sampler,
+        steps=steps,
+        name=Path(out_path).stem,
+    )
+
+
+def random_policy(config: str | ExperimentConfig = "tiny", seed: int = 0) -> DiffusionPolicy:
+    """An untrained policy with plausible Go1 normalizer ranges (tests and benchmarks)."""
+    cfg = get_config(config) if isinstance(config, str) else config
+    torch.manual_seed(seed)
+    policy = DiffusionPolicy(cfg.model).eval()
+    n = policy.normalizer
+    home = torch.tensor(HOME_POSE)
+    n.action.set_range(home - 0.6, home + 0.6)
+    spread = torch.cat(
+        [torch.full((12,), 0.6), torch.full((12,), 10.0), torch.ones(3), torch.full((3,), 3.0)]
+    )
+    center = torch.cat([home, torch.zeros(18)])  # joint pos, joint vel, gravity, angular vel
+    n.state.set_range(center - spread, center + spread)
+    n.goal.set_range(
+        [DEFAULT_GOAL_RANGES[f][0] for f in GOAL_FIELDS],
+        [DEFAULT_GOAL_RANGES[f][1] for f in GOAL_FIELDS],
+    )
+    return policy
+
+
+def export_random_checkpoint(
+    path: str | Path,
+    config: str = "tiny",
+    *,
+    sampler: str | None = None,
+    steps: int | None = None,
+    seed: int = 0,
+) -> Path:
+    """Write a valid, untrained .onnx checkpoint (for server/robot tests; ~1 s for `tiny`)."""
+    cfg = get_config(config)
+    policy = random_policy(cfg, seed)
+    info = {"fingerprint": f"random:{config}:{seed}", "stand_action": list(HOME_POSE)}
+    return export_policy(
+        policy,
+        path,
+        config=cfg,
+        dataset_info=info,
+        sampler=sampler,
+        steps=steps,
+        name=Path(path).stem,
+    )
+
+
+def read_metadata(path: str | Path) -> dict[str, Any]:
+    """The JSON metadata of an exported checkpoint."""
+    import onnx
+
+    model = onnx.load(str(path), load_external_data=False)
+    for prop in model.metadata_props:
+        if prop.key == ONNX_METADATA_KEY:
+            return json.loads(prop.value)
+    raise KeyError(f"{path} has no `{ONNX_METADATA_KEY}` metadata")
