@@ -44,8 +44,10 @@ RUN pip install '.[serve]' \
 # ---------------------------------------------------------------------------------------------
 # builder-gpu: the same venv with onnxruntime-gpu in place of onnxruntime (both ship the same
 # `onnxruntime` module and must never be installed together). The `cuda,cudnn` extras pull the
-# CUDA 12 / cuDNN 9 runtime libraries as pip wheels, so the base can stay python:slim; the host
-# needs only the NVIDIA driver and the NVIDIA Container Toolkit.
+# CUDA runtime, cuBLAS, cuFFT, cuRAND and cuDNN as pip wheels matching the wheel's build (CUDA 13 +
+# cuDNN 9 for onnxruntime-gpu 1.32 on PyPI), so the base can stay python:slim. The host needs an
+# NVIDIA driver new enough for that CUDA major (>= 580 for CUDA 13) and the NVIDIA Container
+# Toolkit. Pin with e.g. --build-arg ONNXRUNTIME_GPU_SPEC='onnxruntime-gpu[cuda,cudnn]==1.32.0'.
 # ---------------------------------------------------------------------------------------------
 FROM builder AS builder-gpu
 ARG ONNXRUNTIME_GPU_SPEC="onnxruntime-gpu[cuda,cudnn]"
@@ -56,8 +58,9 @@ RUN ort_version="$(pip show onnxruntime | sed -n 's/^Version: //p')" \
     && echo "replaced onnxruntime ${ort_version} by $(pip show onnxruntime-gpu | sed -n 's/^Version: //p')" \
     && if pip show torch >/dev/null 2>&1; then echo 'torch must not be in the image' >&2; exit 1; fi
 # The loader paths of the pip-installed CUDA/cuDNN libraries, for ldconfig in the gpu stage.
-RUN python -c "import glob, os, sys; d = os.path.join(sys.prefix, 'lib', 'python%d.%d' % sys.version_info[:2], 'site-packages', 'nvidia'); print('\n'.join(sorted(glob.glob(os.path.join(d, '*', 'lib')))))" \
-       > /opt/venv/nvidia-libs.conf
+RUN python -c "import glob, os, sysconfig; d = os.path.join(sysconfig.get_paths()['purelib'], 'nvidia'); print('\n'.join(sorted({os.path.dirname(p) for p in glob.glob(d + '/**/lib*.so*', recursive=True)})))" \
+       > /opt/venv/nvidia-libs.conf \
+    && test -s /opt/venv/nvidia-libs.conf && cat /opt/venv/nvidia-libs.conf
 
 # ---------------------------------------------------------------------------------------------
 # runtime: slim Python, the venv, a non-root user. The default target.

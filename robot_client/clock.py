@@ -82,9 +82,8 @@ class RealTimeClock:
             self.overruns += 1
         if lag > self.max_lag_periods * self.period:
             # Far behind (a stall): re-anchor instead of bursting through the missed ticks.
-            shift = lag - self.period
-            self._t0_mono += shift
-            self._t0_wall += shift
+            self._t0_mono += lag
+            self._t0_wall += lag
         return lag
 
     def deadline(self, index: int) -> float:

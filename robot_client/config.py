@@ -24,6 +24,7 @@ class RobotClientConfig:
     lockstep: bool = False  # wait for every reply (deterministic) instead of the wall clock
     realtime_factor: float = 1.0  # real-time mode: simulated seconds per wall second
     reply_timeout: float = 5.0  # s, lockstep: longest wait for one reply
+    startup_wait: float = 10.0  # s to wait for a reachable policy before tick 0 (then start anyway)
     history: int = DEFAULT_HISTORY  # h tokens per request; must match the checkpoint's h
     default_goal: tuple[float, float, float] = DEFAULT_GOAL
     seed: int = 0  # episode e resets the simulator with seed + e
@@ -43,11 +44,17 @@ class RobotClientConfig:
             raise ValueError(f"`realtime_factor` must be > 0. Got {self.realtime_factor}.")
         if not self.reply_timeout > 0.0:
             raise ValueError(f"`reply_timeout` must be > 0. Got {self.reply_timeout}.")
+        if self.startup_wait < 0.0:
+            raise ValueError(f"`startup_wait` must be >= 0. Got {self.startup_wait}.")
         if not 1 <= self.history <= 64:
             raise ValueError(f"`history` must be in 1..64. Got {self.history}.")
         if len(self.default_goal) != GOAL_DIM or not all(map(math.isfinite, self.default_goal)):
-            raise ValueError(f"`default_goal` must be {GOAL_DIM} finite numbers. Got {self.default_goal}.")
+            raise ValueError(
+                f"`default_goal` must be {GOAL_DIM} finite numbers. Got {self.default_goal}."
+            )
         if self.episode_ticks is not None and self.episode_ticks < 1:
             raise ValueError(f"`episode_ticks` must be >= 1 or None. Got {self.episode_ticks}.")
         if not 1 <= self.video_fps <= round(1.0 / self.control_dt):
-            raise ValueError(f"`video_fps` must be in 1..{round(1.0 / self.control_dt)}. Got {self.video_fps}.")
+            raise ValueError(
+                f"`video_fps` must be in 1..{round(1.0 / self.control_dt)}. Got {self.video_fps}."
+            )

@@ -57,7 +57,10 @@ class RobotClient:
         env: Any = None,
         transport: ZenohTransport | None = None,
         clock: Clock | None = None,
+        stop: threading.Event | None = None,
     ) -> None:
+        """`env`, `transport` and `clock` default to the simulator, Zenoh and the config's clock;
+        `stop` aborts a client-mode session that is still waiting for its router."""
         from sim.env import STAND_ACTION, EnvConfig, Go1Env
         from sim.history import ProprioHistory
 
@@ -66,7 +69,9 @@ class RobotClient:
         self.env = env if env is not None else Go1Env(EnvConfig(control_dt=config.control_dt))
         self.stand_action = np.asarray(STAND_ACTION, dtype=np.float64)
         self._owns_transport = transport is None
-        self.transport = transport or ZenohTransport(config.zenoh, self.keys, config.robot_id)
+        self.transport = transport or ZenohTransport(
+            config.zenoh, self.keys, config.robot_id, stop=stop
+        )
         if clock is None:
             clock = (
                 LockstepClock(config.reply_timeout)
@@ -85,6 +90,7 @@ class RobotClient:
         self.latency_ms = -1.0
         self.checkpoint_id = ""
         self._pending: dict[int, _Pending] = {}
+        self._episode_first_seq = 1
         self._request_for_tick: dict[int, int] = {}  # tick -> seq, current episode
         self._obs: Any = None
         self._t = 0
@@ -103,12 +109,24 @@ class RobotClient:
         """Run `ticks` ticks (or `duration` simulated seconds; forever if neither) or until `stop`."""
         if ticks is None and duration is not None:
             ticks = max(1, round(duration / self.config.control_dt))
-        summary = RunSummary(self.config.robot_id, self.config.lockstep, self.config.realtime_factor)
+        summary = RunSummary(
+            self.config.robot_id,
+            self.config.lockstep,
+            self.config.realtime_factor,
+            self.config.control_dt,
+        )
         self._summary = summary
         if self.config.video_path and self._video is None:
             from robot_client.video import VideoWriter
 
             self._video = VideoWriter(self.config.video_path, self.env, self.config)
+        if self.config.startup_wait > 0 and not self.transport.wait_for_policy(
+            self.config.startup_wait, stop
+        ):
+            logger.warning(
+                "no policy server reachable after %.1f s; starting in SAFE",
+                self.config.startup_wait,
+            )
         started = time.monotonic()
         self._begin_episode()
         self.clock.start()
@@ -156,6 +174,7 @@ class RobotClient:
         self.deadline_misses += miss
         summary.deadline_misses += miss
         summary.ticks += 1
+        summary.final_goal = [float(g) for g in goal]
         summary.mode_ticks[decision.mode.value] = summary.mode_ticks.get(decision.mode.value, 0) + 1
         if self.config.publish:
             self._publish(t, obs, decision, goal)
@@ -171,7 +190,9 @@ class RobotClient:
         self._prune_pending(self._t)
         if self._obs.fallen:
             summary.falls += 1
-            logger.warning("robot %s fell at episode %d tick %d", self.config.robot_id, self.episode, self._t)
+            logger.warning(
+                "robot %s fell at episode %d tick %d", self.config.robot_id, self.episode, self._t
+            )
             if self.config.publish:
                 self._publish_telemetry(self._t, self._obs, decision.mode, goal)
             if self.config.reset_on_fall:
@@ -188,7 +209,9 @@ class RobotClient:
         self.episode += 1
         seed = self.config.seed + self.episode
         dynamics = (
-            sample_dynamics(np.random.default_rng(seed)) if self.config.randomize else Dynamics.nominal()
+            sample_dynamics(np.random.default_rng(seed))
+            if self.config.randomize
+            else Dynamics.nominal()
         )
         self._obs = self.env.reset(seed=seed, dynamics=dynamics)
         self._t = 0
@@ -196,6 +219,7 @@ class RobotClient:
         self.buffer.clear()
         self._pending.clear()
         self._request_for_tick.clear()
+        self._episode_first_seq = self.seq + 1
         self.modes.reset(self._obs.state[_Q])
         self._episode_start_xy = self._base_xy()
         if self._summary is not None:
@@ -246,7 +270,8 @@ class RobotClient:
             summary.replies += 1
             pending = self._pending.get(item.request_seq)
             if pending is None or pending.episode != self.episode:
-                self._drop("old_episode" if pending is not None else "stale")
+                old = item.request_seq < self._episode_first_seq
+                self._drop("old_episode" if old else "stale")
                 continue
             if (
                 reply.seq != item.request_seq
@@ -257,6 +282,7 @@ class RobotClient:
                 continue
             latency = (item.received_at - pending.sent_at) * 1e3
             summary.latencies_ms.append(latency)
+            summary.server_ms.append(reply.queue_ms + reply.infer_ms)
             plan = Plan(reply.seq, reply.tick, reply.actions, reply.checkpoint_id, latency)
             verdict = self.buffer.offer(plan, now_tick)
             if verdict is not Verdict.ACCEPTED:
@@ -318,7 +344,14 @@ class RobotClient:
         )
 
     def _record(
-        self, index: int, t: int, obs: Any, decision: Decision, goal: np.ndarray, miss: bool, lag: float
+        self,
+        index: int,
+        t: int,
+        obs: Any,
+        decision: Decision,
+        goal: np.ndarray,
+        miss: bool,
+        lag: float,
     ) -> TickRecord:
         return TickRecord(
             index=index,

@@ -92,7 +92,9 @@ class ModeMachine:
         self._last_action = self._entry_pose.copy()
         self._reentry_from = None
 
-    def decide(self, lookup: Lookup | None, joint_pos: np.ndarray, joint_vel: np.ndarray) -> Decision:
+    def decide(
+        self, lookup: Lookup | None, joint_pos: np.ndarray, joint_vel: np.ndarray
+    ) -> Decision:
         """The action for this tick given the plan-buffer lookup and the measured joints (12,)."""
         if lookup is None or (lookup.index > 0 and self.mode is RobotMode.SAFE):
             self._switch(RobotMode.SAFE, joint_pos)
@@ -135,7 +137,9 @@ class ModeMachine:
         beta = min(1.0, self._safe_ticks / self.config.stand_blend_ticks)
         pose = self._entry_pose + beta * (self.stand_pose - self._entry_pose)
         # Extra damping as a target offset: kp·(a − q) − kd·q̇ with a = pose − (c/kp)·q̇ adds −c·q̇.
-        damped = pose - (self.config.extra_damping / self.kp) * np.asarray(joint_vel, dtype=np.float64)
+        damped = pose - (self.config.extra_damping / self.kp) * np.asarray(
+            joint_vel, dtype=np.float64
+        )
         return np.clip(damped, self.joint_low, self.joint_high)
 
     def _blended(self, plan_action: np.ndarray) -> tuple[np.ndarray, float]:

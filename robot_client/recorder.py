@@ -7,7 +7,8 @@ Subscribes to every robot's `state` channel (s_t, the a_t applied after it, g_t,
 sample, or a robot that restarted and reuses an episode number) closes the episode and opens a new
 one, so every stored row still pairs s_t with the a_t that followed it.
 
-Fields the robot does not publish are filled as documented in the store's attrs:
+Fields the robot does not publish are filled as documented in the store's attrs (`goal_ranges` is
+the span of the goals actually recorded, `default_goal` the robot's stand-in-place goal):
   data/expert_id          index into attrs["expert_names"], one name per robot: "robot:<id>"
   data/foot_contacts, data/base_lin_vel, data/base_ang_vel_true
                           from the telemetry of the same robot and tick; zeros where none arrived
@@ -30,6 +31,8 @@ from protocol.errors import ProtocolError
 from protocol.keys import KeySpace
 from protocol.messages import RobotState, Telemetry
 from protocol.session import ZenohConfig
+from protocol.spaces import CONTROL_DT, GOAL_FIELDS, STATE_LAYOUT
+from robot_client.config import DEFAULT_GOAL
 
 logger = logging.getLogger(__name__)
 
@@ -117,6 +120,11 @@ class EpisodeRecorder:
             "base_lin_vel": [np.stack(s.lin_vel) for s in episodes],
             "base_ang_vel_true": [np.stack(s.ang_vel) for s in episodes],
         }
+        goals = np.concatenate(data["goal"]) if episodes else np.zeros((0, 3), np.float32)
+        goal_ranges = {
+            name: [float(goals[:, i].min()), float(goals[:, i].max())] if len(goals) else [0.0, 0.0]
+            for i, name in enumerate(GOAL_FIELDS)
+        }
         nominal = Dynamics.nominal().to_array()
         dynamics = np.tile(nominal, (len(episodes), 1))
         attrs = {
@@ -124,7 +132,11 @@ class EpisodeRecorder:
             "stand_action": [float(x) for x in consts.HOME_POSE],
             "pd_gains": {"kp": consts.KP_NOMINAL, "kd": consts.KD_NOMINAL},
             "action_mode": "absolute",
-            "control_dt": 0.02,
+            "state_layout": [[name, size] for name, size in STATE_LAYOUT],
+            "goal_fields": list(GOAL_FIELDS),
+            "goal_ranges": goal_ranges,  # what was commanded while recording
+            "default_goal": dict(zip(GOAL_FIELDS, DEFAULT_GOAL, strict=True)),
+            "control_dt": CONTROL_DT,
             "format": "diffuseloco-replay-v1",
             "source": "recorded",
             "dynamics_known": False,

@@ -36,6 +36,7 @@ class RunSummary:
     robot_id: str
     lockstep: bool
     realtime_factor: float
+    control_dt: float = 0.02  # s per tick
     ticks: int = 0
     episodes: int = 0
     falls: int = 0
@@ -43,16 +44,20 @@ class RunSummary:
     requests_sent: int = 0
     replies: int = 0  # decoded InferenceReplies, applied or not
     accepted: int = 0
-    dropped: dict[str, int] = field(default_factory=dict)  # stale, duplicate, mismatched, old_episode
+    dropped: dict[str, int] = field(
+        default_factory=dict
+    )  # stale, duplicate, mismatched, old_episode
     errors: dict[str, int] = field(default_factory=dict)  # by error code
     mode_ticks: dict[str, int] = field(default_factory=dict)
     mode_changes: dict[str, int] = field(default_factory=dict)
-    latencies_ms: list[float] = field(default_factory=list)
+    latencies_ms: list[float] = field(default_factory=list)  # request sent -> reply received
+    server_ms: list[float] = field(default_factory=list)  # queue_ms + infer_ms the server reports
     distance_m: float = 0.0  # path length of the base in the horizontal plane
     displacement_m: float = 0.0  # sum over episodes of the straight-line distance start -> end
     wall_s: float = 0.0
     overruns: int = 0  # real-time ticks that started more than one period late
     checkpoint_ids: list[str] = field(default_factory=list)
+    final_goal: list[float] = field(default_factory=list)  # vx, yaw_rate, height at the last tick
     records: list[TickRecord] = field(default_factory=list)
 
     @property
@@ -61,11 +66,15 @@ class RunSummary:
         due = self.ticks - self.episodes
         return self.deadline_misses / due if due > 0 else 0.0
 
-    def latency_percentiles(self) -> dict[str, float]:
-        if not self.latencies_ms:
+    def latency_percentiles(self, server: bool = False) -> dict[str, float]:
+        """p50/p90/p99/max of the round trips (or of the server's own queue + inference time)."""
+        values = self.server_ms if server else self.latencies_ms
+        if not values:
             return {}
-        lat = np.asarray(self.latencies_ms)
-        return {f"p{q}": float(np.percentile(lat, q)) for q in (50, 90, 99)} | {"max": float(lat.max())}
+        lat = np.asarray(values)
+        out = {f"p{q}": float(np.percentile(lat, q)) for q in (50, 90, 99)}
+        out["max"] = float(lat.max())
+        return out
 
     def as_dict(self) -> dict[str, object]:
         """JSON-friendly summary without the per-tick records."""
@@ -74,7 +83,7 @@ class RunSummary:
             "lockstep": self.lockstep,
             "realtime_factor": self.realtime_factor,
             "ticks": self.ticks,
-            "simulated_s": round(self.ticks * 0.02, 3),
+            "simulated_s": round(self.ticks * self.control_dt, 3),
             "wall_s": round(self.wall_s, 3),
             "episodes": self.episodes,
             "falls": self.falls,
@@ -88,27 +97,33 @@ class RunSummary:
             "mode_ticks": dict(self.mode_ticks),
             "mode_changes": dict(self.mode_changes),
             "latency_ms": {k: round(v, 3) for k, v in self.latency_percentiles().items()},
+            "server_ms": {k: round(v, 3) for k, v in self.latency_percentiles(True).items()},
             "distance_m": round(self.distance_m, 3),
             "displacement_m": round(self.displacement_m, 3),
             "overruns": self.overruns,
             "checkpoint_ids": list(self.checkpoint_ids),
+            "final_goal": list(self.final_goal),
         }
 
     def format(self) -> str:
         """A few human-readable lines for the CLI."""
         lat = self.latency_percentiles()
         lat_text = ", ".join(f"{k} {v:.2f} ms" for k, v in lat.items()) or "none"
+        srv = self.latency_percentiles(server=True)
+        srv_text = ", ".join(f"{k} {v:.2f} ms" for k, v in srv.items()) or "none"
         modes = ", ".join(f"{k} {v}" for k, v in sorted(self.mode_ticks.items()))
         return "\n".join(
             [
-                f"robot {self.robot_id}: {self.ticks} ticks ({self.ticks * 0.02:.1f} s simulated, "
+                f"robot {self.robot_id}: {self.ticks} ticks ({self.ticks * self.control_dt:.1f} s simulated, "
                 f"{self.wall_s:.1f} s wall), {self.episodes} episode(s), {self.falls} fall(s)",
-                f"walked {self.distance_m:.2f} m (net {self.displacement_m:.2f} m)",
+                f"walked {self.distance_m:.2f} m (net {self.displacement_m:.2f} m); "
+                f"last goal {[round(g, 3) for g in self.final_goal]}",
                 f"deadline misses {self.deadline_misses} ({100 * self.deadline_miss_rate:.2f} %), "
                 f"overruns {self.overruns}",
                 f"ticks per mode: {modes}; mode changes: {self.mode_changes}",
                 f"replies {self.replies}, accepted {self.accepted}, dropped {self.dropped}, "
                 f"errors {self.errors}",
-                f"round trip: {lat_text}; checkpoints {self.checkpoint_ids or ['-']}",
+                f"round trip: {lat_text}",
+                f"server queue+inference: {srv_text}; checkpoints {self.checkpoint_ids or ['-']}",
             ]
         )

@@ -13,14 +13,20 @@ import logging
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from protocol.codec import decode, decode_any, encode
 from protocol.errors import ErrorCode, ProtocolError
 from protocol.keys import KeySpace
-from protocol.messages import ErrorReply, Goal, InferenceReply, InferenceRequest, RobotState, Telemetry
+from protocol.messages import (
+    ErrorReply,
+    Goal,
+    InferenceReply,
+    InferenceRequest,
+    RobotState,
+    Telemetry,
+)
 from protocol.session import ZenohConfig
 
 logger = logging.getLogger(__name__)
@@ -118,7 +124,9 @@ def open_with_retry(
             return zenoh.open(config.to_zenoh())
         except zenoh.ZError as exc:
             waited = time.monotonic() - started
-            if (stop is not None and stop.is_set()) or (max_wait is not None and waited >= max_wait):
+            if (stop is not None and stop.is_set()) or (
+                max_wait is not None and waited >= max_wait
+            ):
                 raise
             logger.warning("zenoh open failed (%s); retrying in %.2f s", exc, delay)
             if stop is not None:
@@ -131,7 +139,14 @@ def open_with_retry(
 class ZenohTransport:
     """One robot's Zenoh endpoints. Use as a context manager or call `close()`."""
 
-    def __init__(self, config: ZenohConfig, keys: KeySpace, robot_id: str, session: Any = None) -> None:
+    def __init__(
+        self,
+        config: ZenohConfig,
+        keys: KeySpace,
+        robot_id: str,
+        session: Any = None,
+        stop: threading.Event | None = None,
+    ) -> None:
         import zenoh
 
         self._zenoh = zenoh
@@ -141,14 +156,29 @@ class ZenohTransport:
         self.goals = GoalSlot()
         self.send_failures = 0
         self._owns_session = session is None
-        self.session = session if session is not None else open_with_retry(config)
+        self.session = session if session is not None else open_with_retry(config, stop)
         s = self.session
         self._state_pub = s.declare_publisher(keys.state(robot_id))
         self._telemetry_pub = s.declare_publisher(keys.telemetry(robot_id))
         self._goal_sub = s.declare_subscriber(keys.goal(robot_id), self._on_goal)
         self._token = s.liveliness().declare_token(keys.robot_alive(robot_id))
         self._infer_key = keys.infer(robot_id)
+        # Declared only for its matching status: is any policy queryable reachable right now?
+        self._querier = s.declare_querier(self._infer_key, target=zenoh.QueryTarget.BEST_MATCHING)
         self._closed = False
+
+    def policy_available(self) -> bool:
+        """Whether a queryable for this robot's inference key is reachable now."""
+        return bool(self._querier.matching_status.matching)
+
+    def wait_for_policy(self, timeout: float, stop: threading.Event | None = None) -> bool:
+        """Block until `policy_available()` (True) or `timeout` s pass (False)."""
+        deadline = time.monotonic() + timeout
+        while not self.policy_available():
+            if time.monotonic() >= deadline or (stop is not None and stop.is_set()):
+                return False
+            time.sleep(0.01)
+        return True
 
     # ----------------------------------------------------------------- requests
     def request(self, req: InferenceRequest, timeout: float) -> bool:
@@ -164,6 +194,8 @@ class ZenohTransport:
                 handler,
                 payload=encode(req),
                 target=zenoh.QueryTarget.BEST_MATCHING,
+                # Every reply as soon as it arrives: the plan buffer drops duplicates itself.
+                consolidation=zenoh.ConsolidationMode.NONE,
                 timeout=timeout,
             )
         except zenoh.ZError:
@@ -182,9 +214,13 @@ class ZenohTransport:
         try:
             message = decode_any(payload)
         except ProtocolError as exc:
-            logger.warning("undecodable answer to seq %d: %s", seq, exc)
-            code = exc.code.value if reply.ok is not None else TRANSPORT_ERROR
-            self.inbox.put(Received(seq, now, error_code=code))
+            if reply.ok is None:  # Zenoh's own error (e.g. the query timed out): not a server reply
+                text = payload[:80].decode("utf-8", "replace")
+                logger.debug("query seq %d ended with a transport error: %s", seq, text)
+                self.inbox.put(Received(seq, now, error_code=TRANSPORT_ERROR))
+            else:
+                logger.warning("undecodable reply to seq %d: %s", seq, exc)
+                self.inbox.put(Received(seq, now, error_code=exc.code.value))
             return
         if isinstance(message, InferenceReply):
             self.inbox.put(Received(seq, now, reply=message))
@@ -202,7 +238,9 @@ class ZenohTransport:
             self.goals.reject()
             return
         if goal.robot_id != self.robot_id:
-            logger.warning("goal for %r arrived on robot %r's channel", goal.robot_id, self.robot_id)
+            logger.warning(
+                "goal for %r arrived on robot %r's channel", goal.robot_id, self.robot_id
+            )
             self.goals.reject()
             return
         self.goals.set(goal)
@@ -226,7 +264,13 @@ class ZenohTransport:
         if self._closed:
             return
         self._closed = True
-        for entity in (self._token, self._goal_sub, self._state_pub, self._telemetry_pub):
+        for entity in (
+            self._token,
+            self._querier,
+            self._goal_sub,
+            self._state_pub,
+            self._telemetry_pub,
+        ):
             entity.undeclare()
         if self._owns_session:
             self.session.close()
@@ -236,6 +280,3 @@ class ZenohTransport:
 
     def __exit__(self, *_exc: object) -> None:
         self.close()
-
-
-TransportFactory = Callable[[], ZenohTransport]

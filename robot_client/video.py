@@ -20,7 +20,9 @@ logger = logging.getLogger(__name__)
 class VideoWriter:
     """Captures qpos every `control_rate / fps` ticks; renders and writes on `close()`."""
 
-    def __init__(self, path: str, env: Any, config: Any, width: int = 320, height: int = 240) -> None:
+    def __init__(
+        self, path: str, env: Any, config: Any, width: int = 320, height: int = 240
+    ) -> None:
         self.path = Path(path)
         self.env = env
         self.every = max(1, round(1.0 / (config.control_dt * config.video_fps)))

@@ -40,7 +40,6 @@ logger = logging.getLogger(__name__)
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,100}\.onnx$")
 ACTIVE_FILE = "ACTIVE"
 DEFAULT_MAX_UPLOAD_BYTES = 256 * 1024 * 1024
-_CHUNK = 1024 * 1024
 
 
 @dataclass(frozen=True)
@@ -210,18 +209,23 @@ class CheckpointRegistry:
         return self.info(name)
 
     def import_file(self, source: str | Path) -> str:
-        """Copy a checkpoint from outside the directory in (same name); return its name."""
+        """Copy a checkpoint from outside the directory in; return its name there. The same name
+        is kept unless a different file already has it, then `<stem>-<id>.onnx` is used."""
         source = Path(source).resolve()
+        try:
+            data = source.read_bytes()
+        except OSError as exc:
+            raise CheckpointNotFound(f"cannot read {source}: {exc.strerror or exc}") from exc
         name = source.name
         target = self.path_of(name)
         if source == target:
             return name
-        if target.exists():
-            if checkpoint_id_of(target.read_bytes()) == checkpoint_id_of(source.read_bytes()):
-                return name
-            raise CheckpointExists(f"{name!r} in {self.directory} differs from {source}")
-        with source.open("rb") as src:
-            write_atomic(self.directory, name, iter(lambda: src.read(_CHUNK), b""))
+        if target.exists() and checkpoint_id_of(target.read_bytes()) != checkpoint_id_of(data):
+            name = f"{source.stem[:80]}-{checkpoint_id_of(data)[:8]}.onnx"
+            target = self.path_of(name)
+        if not target.exists():
+            write_atomic(self.directory, name, [data])
+            logger.info("imported %s as %s", source, name)
         return name
 
     def activate(self, name: str) -> CheckpointInfo:

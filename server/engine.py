@@ -101,13 +101,16 @@ def checkpoint_id_of(data: bytes) -> str:
 class NoiseSource:
     """Standard-normal noise from one seeded numpy generator per robot (reproducible per robot)."""
 
-    def __init__(self, seed: int = 0) -> None:
+    def __init__(self, seed: int = 0, max_robots: int = 4096) -> None:
         self.seed = seed
+        self.max_robots = max_robots
         self._generators: dict[str, np.random.Generator] = {}
 
     def generator(self, robot_id: str) -> np.random.Generator:
         gen = self._generators.get(robot_id)
         if gen is None:
+            if len(self._generators) >= self.max_robots:  # bounded: forget the oldest robot
+                self._generators.pop(next(iter(self._generators)), None)
             gen = np.random.default_rng([self.seed, zlib.crc32(robot_id.encode())])
             self._generators[robot_id] = gen
         return gen
@@ -124,6 +127,25 @@ def _session_options(config: EngineConfig) -> ort.SessionOptions:
     opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     opts.log_severity_level = 3  # errors only; ORT warnings about unused initializers are noise
     return opts
+
+
+def _open_session(data: bytes, config: EngineConfig) -> ort.InferenceSession:
+    """An ORT session on the preferred providers; if an accelerator fails to initialize, CPU alone."""
+    providers = resolve_providers(config.providers)
+    attempts = [providers] if providers == [PROVIDERS["cpu"]] else [providers, [PROVIDERS["cpu"]]]
+    error: Exception | None = None
+    for attempt in attempts:
+        try:
+            return ort.InferenceSession(
+                data, sess_options=_session_options(config), providers=attempt
+            )
+        except Exception as exc:  # ORT raises several pybind types (InvalidProtobuf, Fail, ...)
+            error = exc
+            if attempt is not attempts[-1]:
+                logger.warning(
+                    "session on %s failed (%s); retrying on CPU only", attempt, str(exc)[:200]
+                )
+    raise CheckpointError(f"onnxruntime cannot load the model: {error}".strip()[:500]) from error
 
 
 class InferenceEngine:
@@ -169,16 +191,7 @@ class InferenceEngine:
         """Like `from_path`, from the checkpoint's bytes (the id is their hash)."""
         config = config or EngineConfig()
         started = time.perf_counter()
-        try:
-            session = ort.InferenceSession(
-                data,
-                sess_options=_session_options(config),
-                providers=resolve_providers(config.providers),
-            )
-        except Exception as exc:  # ORT raises several pybind types (InvalidProtobuf, Fail, ...)
-            raise CheckpointError(
-                f"onnxruntime cannot load the model: {exc}".strip()[:500]
-            ) from exc
+        session = _open_session(data, config)
         metadata = parse_metadata(dict(session.get_modelmeta().custom_metadata_map))
         engine = cls(session, metadata, checkpoint_id_of(data), name=name)
         engine._check_signature()

@@ -16,6 +16,10 @@ Replicas: the queryable is declared `complete=True` on `<prefix>/policy/infer/*`
 complete queryable, so N replicas on one network answer each request exactly once; with
 `complete=False` every replica would answer (measured: 2 replies per get with two replicas).
 Robots should also `get` with `consolidation=ConsolidationMode.NONE` so nothing is merged away.
+
+An OVERLOADED reply is sent from the Zenoh callback before any decoding, so its `seq` is None (the
+robot matches it to its own `get`); every other error reply echoes `seq` once the request decoded.
+Deadlines are compared with this host's wall clock (`deadline_slack_ms` absorbs clock skew).
 """
 
 from __future__ import annotations

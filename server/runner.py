@@ -52,13 +52,13 @@ class RunningServer:
         return f"http://{self.host}:{self.port}"
 
 
-def _warn_if_insecure(settings: ServerSettings) -> None:
+def _warn_if_insecure(settings: ServerSettings, port: int) -> None:
     if settings.api_token is None:
         logger.warning(
             "!!! --insecure-local: the control surface on %s:%d accepts goal and checkpoint changes "
             "from ANYONE who can reach it, without a token. Never expose this port. !!!",
             settings.http_host,
-            settings.http_port,
+            port,
         )
 
 
@@ -91,7 +91,6 @@ def build_registry(
 @contextmanager
 def start_server(settings: ServerSettings) -> Iterator[RunningServer]:
     """Run the server for the duration of the `with` block. Raises ServerError on a bad start."""
-    _warn_if_insecure(settings)
     metrics, fleet = ServerMetrics(), Fleet()
     registry = build_registry(settings, fleet, metrics)
     with open_session(settings.zenoh()) as session:
@@ -122,6 +121,7 @@ def start_server(settings: ServerSettings) -> Iterator[RunningServer]:
                     )
                 time.sleep(0.01)
             port = server.servers[0].sockets[0].getsockname()[1]
+            _warn_if_insecure(settings, port)
             logger.info(
                 "control surface on http://%s:%d (server id %s)",
                 settings.http_host,

@@ -30,6 +30,8 @@ def _train(args: argparse.Namespace) -> int:
         overrides["samples"] = args.samples
     if args.epochs is not None:
         overrides["epochs"] = args.epochs
+    if args.experts:
+        overrides["experts"] = tuple(e.strip() for e in args.experts.split(",") if e.strip())
     for name in ("batch_size", "seed", "lr", "num_threads"):
         value = getattr(args, name)
         if value is not None:
@@ -47,11 +49,22 @@ def _train(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"interrupted; resume with the same command (checkpoint in {out / 'last.pt'})")
         return 130
+    finally:
+        _close_distributed()
+    if int(os.environ.get("RANK", "0")) != 0:
+        return 0
     print(
         f"trained {summary['step']}/{summary['total_steps']} steps "
         f"({summary['samples_seen']} samples) into {summary['run_dir']}: {summary['metrics']}"
     )
     return 0
+
+
+def _close_distributed() -> None:
+    import torch.distributed as dist
+
+    if dist.is_available() and dist.is_initialized():
+        dist.destroy_process_group()
 
 
 def _export(args: argparse.Namespace) -> int:
@@ -87,6 +100,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=None)
     p.add_argument(
         "--num-threads", dest="num_threads", type=int, default=None, help="CPU threads (0: all)"
+    )
+    p.add_argument(
+        "--experts", default=None, help="train on these experts' episodes only, e.g. trot,pace"
     )
     p.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
     p.add_argument(

@@ -127,9 +127,15 @@ class TrainConfig:
     checkpoint_every_samples: int = 200_000
     seed: int = 0
     num_threads: int = 0  # 0: every available core
+    # Train on the episodes of these experts only (e.g. the walking gaits); None: all of them.
+    experts: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         _positive("samples", self.samples)
+        if self.experts is not None:
+            self.experts = tuple(self.experts)
+            if not self.experts or not all(isinstance(e, str) and e for e in self.experts):
+                raise ValueError(f"`experts` must be non-empty expert names. Got {self.experts!r}.")
         if self.epochs is not None:
             _positive("epochs", self.epochs)
         for name in ("batch_size", "val_max_samples", "val_every_samples"):

@@ -96,23 +96,52 @@ def _jsonable(value: Any) -> Any:
     return json.loads(json.dumps(value, default=lambda o: np.asarray(o).tolist()))
 
 
-def load_zarr(path: str | Path) -> LocomotionDataset:
-    """Read a replay-buffer zarr fully into RAM."""
+def load_zarr(path: str | Path, experts: tuple[str, ...] | None = None) -> LocomotionDataset:
+    """Read a replay-buffer zarr fully into RAM, optionally only the episodes of `experts`."""
     import zarr
 
     root = zarr.open_group(str(path), mode="r")
     attrs = _jsonable(dict(root.attrs))
+    states = np.asarray(root["data/state"][:], dtype=np.float32)
     actions = np.asarray(root["data/action"][:], dtype=np.float32)
+    goals = np.asarray(root["data/goal"][:], dtype=np.float32)
+    ends = np.asarray(root["meta/episode_ends"][:], dtype=np.int64)
     if "stand_action" in attrs:
         stand = np.asarray(attrs["stand_action"], dtype=np.float32)
     else:
         logger.warning("%s has no `stand_action` attribute; using the first action", path)
         stand = actions[0].copy()
+    if experts is not None:
+        names = list(attrs.get("expert_names") or [])
+        unknown = sorted(set(experts) - set(names))
+        if unknown:
+            raise ValueError(f"`experts` {unknown} are not in {path} (it holds {names}).")
+        wanted = [names.index(e) for e in experts]
+        keep = np.isin(np.asarray(root["meta/episode_expert"][:]), wanted)
+        if not keep.any():
+            raise ValueError(f"{path} holds no episode of experts {list(experts)}.")
+        starts = np.concatenate([[0], ends[:-1]])
+        rows = np.concatenate([np.arange(s, e) for s, e in zip(starts[keep], ends[keep], strict=True)])
+        states, actions, goals = states[rows], actions[rows], goals[rows]
+        ends = np.cumsum(ends[keep] - starts[keep]).astype(np.int64)
+        per_expert = attrs.get("expert_goal_ranges") or {}
+        if all(e in per_expert for e in experts):
+            # The goal ranges the checkpoint will enforce: the union over the chosen experts only.
+            attrs["goal_ranges"] = {
+                field_name: [
+                    min(per_expert[e][field_name][0] for e in experts),
+                    max(per_expert[e][field_name][1] for e in experts),
+                ]
+                for field_name in per_expert[experts[0]]
+            }
+        attrs["expert_names_selected"] = list(experts)
+        # The subset is a different dataset: its fingerprint says so.
+        attrs["fingerprint"] = f"{attrs.get('fingerprint', '')}:{'+'.join(experts)}"
     return LocomotionDataset(
-        states=np.asarray(root["data/state"][:], dtype=np.float32),
+        states=states,
         actions=actions,
-        goals=np.asarray(root["data/goal"][:], dtype=np.float32),
-        episode_ends=np.asarray(root["meta/episode_ends"][:], dtype=np.int64),
+        goals=goals,
+        episode_ends=ends,
         stand_action=stand,
         attrs=attrs,
     )

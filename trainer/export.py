@@ -173,6 +173,7 @@ def export_policy(
         with torch.no_grad(), warnings.catch_warnings():
             # Shapes, steps and schedule constants are fixed at export time on purpose.
             warnings.simplefilter("ignore", torch.jit.TracerWarning)
+            warnings.simplefilter("ignore", DeprecationWarning)  # the legacy exporter, chosen
             torch.onnx.export(
                 graph,
                 example,

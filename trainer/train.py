@@ -168,7 +168,7 @@ def train(
         torch.set_num_threads(tc.num_threads or os.cpu_count() or 1)
     seed_everything(tc.seed + ctx.rank)
 
-    dataset = data if isinstance(data, LocomotionDataset) else load_zarr(data)
+    dataset = data if isinstance(data, LocomotionDataset) else load_zarr(data, tc.experts)
     train_eps, val_eps = split_episodes(dataset.num_episodes, tc.val_fraction, tc.seed)
     train_s = WindowSampler(dataset, train_eps, mc.history, mc.horizon)
     val_s = WindowSampler(dataset, val_eps, mc.history, mc.horizon)

@@ -138,7 +138,9 @@ function applyRanges(robot) {
     const range = cp && cp.goal_ranges ? cp.goal_ranges[field] : [0, 0];
     input.min = range[0];
     input.max = range[1];
-    input.step = ((range[1] - range[0]) / 100 || 0.01).toPrecision(3);
+    const span = range[1] - range[0];
+    // a power of ten, so round defaults such as 0.27 land exactly on the slider's grid
+    input.step = span > 0 ? String(10 ** Math.floor(Math.log10(span / 100))) : "0.01";
     input.disabled = !cp;
     const current = robot.goal ? robot.goal[field] : cp && cp.default_goal ? cp.default_goal[field] : range[0];
     input.value = current;

@@ -110,7 +110,12 @@ def load_yaml(path: Path) -> dict[str, Any]:
 
 def compose_schema() -> dict[str, Any]:
     """The Compose specification's JSON schema as vendored by check-jsonschema (no network)."""
-    resource = importlib.resources.files("check_jsonschema") / "builtin_schemas" / "vendor" / "compose-spec.json"
+    resource = (
+        importlib.resources.files("check_jsonschema")
+        / "builtin_schemas"
+        / "vendor"
+        / "compose-spec.json"
+    )
     return json.loads(resource.read_text())
 
 

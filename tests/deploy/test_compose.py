@@ -23,7 +23,9 @@ def test_schema_is_the_vendored_compose_spec(schema: dict[str, Any]) -> None:
     assert "service" in schema["$defs"]
 
 
-def test_compose_file_matches_compose_spec(schema: dict[str, Any], compose_raw: dict[str, Any], compose: dict[str, Any]) -> None:
+def test_compose_file_matches_compose_spec(
+    schema: dict[str, Any], compose_raw: dict[str, Any], compose: dict[str, Any]
+) -> None:
     # As written (interpolation still in place) and as compose sees it after interpolation.
     assert schema_errors(schema, compose_raw) == []
     assert schema_errors(schema, compose) == []
@@ -53,7 +55,9 @@ def test_schema_check_catches_mistakes(schema: dict[str, Any], compose: dict[str
 
 def test_router_service(compose: dict[str, Any], deploy: Any) -> None:
     router = compose["services"]["router"]
-    assert re.fullmatch(r"eclipse/zenoh:1\.\d+\.\d+", router["image"]), "pin a zenoh 1.x release tag"
+    assert re.fullmatch(r"eclipse/zenoh:1\.\d+\.\d+", router["image"]), (
+        "pin a zenoh 1.x release tag"
+    )
     assert router.get("profiles") is None
     command = router["command"]
     config = command[command.index("-c") + 1]
@@ -79,7 +83,9 @@ def test_server_service(compose: dict[str, Any], deploy: Any) -> None:
     assert "8000:8000" in server["ports"]
 
 
-def test_every_app_service_joins_the_router_by_endpoint(compose: dict[str, Any], deploy: Any) -> None:
+def test_every_app_service_joins_the_router_by_endpoint(
+    compose: dict[str, Any], deploy: Any
+) -> None:
     services = compose["services"]
     ours = [name for name, svc in services.items() if deploy.is_our_image(svc)]
     assert set(APP_SERVICES) <= set(ours)
@@ -101,7 +107,9 @@ def test_restart_healthchecks_and_dependencies(compose: dict[str, Any]) -> None:
         for dep, spec in (svc.get("depends_on") or {}).items():
             assert dep in services, f"{name} depends on unknown service {dep}"
             if spec.get("condition") == "service_healthy":
-                assert "healthcheck" in services[dep], f"{name} waits for {dep}, which has no healthcheck"
+                assert "healthcheck" in services[dep], (
+                    f"{name} waits for {dep}, which has no healthcheck"
+                )
             # A service that starts by default must not wait for one that only a profile starts.
             if not svc.get("profiles"):
                 assert not services[dep].get("profiles"), f"{name} depends on profiled {dep}"
@@ -124,13 +132,17 @@ def test_healthcheck_scripts_compile(compose: dict[str, Any]) -> None:
     assert "urllib.request" in server_check and "http://127.0.0.1:8000/" in server_check
 
 
-def test_fleet_profile_names_robots_after_their_hostname(compose: dict[str, Any], deploy: Any) -> None:
+def test_fleet_profile_names_robots_after_their_hostname(
+    compose: dict[str, Any], deploy: Any
+) -> None:
     fleet = compose["services"]["fleet"]
     assert fleet["profiles"] == ["fleet"]
     assert deploy.service_environment(fleet)["DIFFUSELOCO_ROBOT_ID"] == "auto"
     assert int(fleet["deploy"]["replicas"]) >= 1
     # The default robot has a fixed id, so the README's curl examples work.
-    assert deploy.service_environment(compose["services"]["robot"])["DIFFUSELOCO_ROBOT_ID"] == "go1-0"
+    assert (
+        deploy.service_environment(compose["services"]["robot"])["DIFFUSELOCO_ROBOT_ID"] == "go1-0"
+    )
 
 
 def test_rest_api_only_in_its_profile_and_on_localhost(compose: dict[str, Any]) -> None:
@@ -155,18 +167,24 @@ def test_api_token_is_required(render_compose: Any, deploy: Any) -> None:
         render_compose(deploy.read_env_file(deploy.ENV_EXAMPLE))
 
 
-def test_every_variable_is_documented_in_env_example(env_example: dict[str, str], deploy: Any) -> None:
+def test_every_variable_is_documented_in_env_example(
+    env_example: dict[str, str], deploy: Any
+) -> None:
     used = set()
     for path in (deploy.COMPOSE_FILE, *deploy.OVERRIDE_FILES):
         used |= deploy.variables_in(path.read_text())
     assert "DIFFUSELOCO_API_TOKEN" in used
     assert sorted(used - set(env_example)) == [], "add these to .env.example"
-    assert sorted(set(env_example) - used) == [], ".env.example documents variables compose never reads"
+    assert sorted(set(env_example) - used) == [], (
+        ".env.example documents variables compose never reads"
+    )
     # The defaults in compose.yaml agree with the values .env.example shows.
     pattern = re.compile(r"\$\{([A-Za-z_][A-Za-z0-9_]*):-([^}]*)\}")
     for path in (deploy.COMPOSE_FILE, *deploy.OVERRIDE_FILES):
         for name, default in pattern.findall(path.read_text()):
-            assert env_example[name] == default, f"{path.name}: {name} default {default!r} vs .env.example {env_example[name]!r}"
+            assert env_example[name] == default, (
+                f"{path.name}: {name} default {default!r} vs .env.example {env_example[name]!r}"
+            )
 
 
 def test_env_example_holds_no_secret(deploy: Any) -> None:
@@ -174,7 +192,9 @@ def test_env_example_holds_no_secret(deploy: Any) -> None:
     values = deploy.read_env_file(deploy.ENV_EXAMPLE)
     for key, value in values.items():
         if re.search(r"TOKEN|PASSWORD|SECRET|PRIVATE|CREDENTIAL", key):
-            assert value == "" or re.search(r"change|replace|example|placeholder|^<.*>$", value, re.I), key
+            assert value == "" or re.search(
+                r"change|replace|example|placeholder|^<.*>$", value, re.I
+            ), key
         # Nothing that looks like a generated secret: long runs of mixed letters and digits.
         for run in re.findall(r"[A-Za-z0-9_\-+/=]{24,}", value):
             classes = sum(bool(re.search(p, run)) for p in (r"[a-z]", r"[A-Z]", r"[0-9]"))
@@ -191,6 +211,14 @@ def test_secrets_stay_out_of_git_and_the_image(deploy: Any) -> None:
     assert ".env" in gitignore
     zenoh_ignore = (deploy.ZENOH_DIR / ".gitignore").read_text().split()
     assert {"certs/", "credentials.txt", "*.local.json5"} <= set(zenoh_ignore)
-    patterns = [p for p in (deploy.REPO / ".dockerignore").read_text().splitlines() if p and not p.startswith("#")]
+    patterns = [
+        p
+        for p in (deploy.REPO / ".dockerignore").read_text().splitlines()
+        if p and not p.startswith("#")
+    ]
     assert patterns[0] == "**", "the build context starts from nothing and re-includes the packages"
-    assert not any(p.lstrip("!").startswith((".env", "deploy", "checkpoints", "data", "runs")) for p in patterns if p.startswith("!"))
+    assert not any(
+        p.lstrip("!").startswith((".env", "deploy", "checkpoints", "data", "runs"))
+        for p in patterns
+        if p.startswith("!")
+    )

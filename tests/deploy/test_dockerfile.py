@@ -98,7 +98,9 @@ def test_multi_stage_on_slim_python_311(dockerfile: Any) -> None:
     bases = [expand(s.base, global_args) for s in ordered if s.base not in stages]
     assert bases and all(re.fullmatch(r"python:3\.11-slim(-\w+)?", b) for b in bases), bases
     assert {"builder", "runtime", "gpu"} <= set(stages)
-    assert ordered[-1].name == "runtime", "`docker build .` without --target must give the CPU image"
+    assert ordered[-1].name == "runtime", (
+        "`docker build .` without --target must give the CPU image"
+    )
 
 
 @pytest.mark.parametrize("target", ["runtime", "gpu"])
@@ -144,7 +146,10 @@ def test_serve_extra_pulls_no_torch() -> None:
                 requirements.append(req)
         return requirements
 
-    names = {re.split(r"[\[<>=!~; ]", r, maxsplit=1)[0].lower() for r in project["dependencies"] + closure("serve", {"serve"})}
+    names = {
+        re.split(r"[\[<>=!~; ]", r, maxsplit=1)[0].lower()
+        for r in project["dependencies"] + closure("serve", {"serve"})
+    }
     assert "torch" not in names
     assert {"onnxruntime", "eclipse-zenoh", "fastapi", "uvicorn", "mujoco"} <= names
 
@@ -176,7 +181,9 @@ def test_osmesa_is_optional(dockerfile: Any) -> None:
 
 
 def test_dockerignore_keeps_the_context_small() -> None:
-    patterns = [p for p in (REPO / ".dockerignore").read_text().splitlines() if p and not p.startswith("#")]
+    patterns = [
+        p for p in (REPO / ".dockerignore").read_text().splitlines() if p and not p.startswith("#")
+    ]
     included = {p[1:] for p in patterns if p.startswith("!")}
     text = (REPO / "Dockerfile").read_text()
     copied = set(re.findall(r"^COPY (?!--from)(\S+)", text, re.M))

@@ -40,7 +40,14 @@ def all_keys(node: Any) -> set[str]:
 
 def test_the_expected_files_exist() -> None:
     names = {p.name for p in CONFIGS}
-    assert {"router.json5", "router-tls.json5", "router-acl.json5", "router-rest.json5", "client-tls.json5", "client-usrpwd.json5"} <= names
+    assert {
+        "router.json5",
+        "router-tls.json5",
+        "router-acl.json5",
+        "router-rest.json5",
+        "client-tls.json5",
+        "client-usrpwd.json5",
+    } <= names
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
@@ -73,8 +80,19 @@ def test_commented_examples_use_real_key_names() -> None:
     for line in (ZENOH_DIR / "router.json5").read_text().splitlines():
         stripped = line.strip()
         if stripped.startswith("//") and not stripped.startswith("///"):
-            commented |= set(re.findall(r"(?:^|[{,\s])([a-z_]+):\s", stripped.lstrip("/ ")))
-    assert {"tls", "listen_certificate", "enable_mtls", "usrpwd", "dictionary_file", "access_control"} <= commented
+            # `key: value` with a JSON5 value, not prose that happens to contain a colon.
+            value = r"""(?:[\[{"\d-]|true\b|false\b|null\b)"""
+            commented |= set(
+                re.findall(rf"(?:^|[{{,\s])([a-z_]+):\s*{value}", stripped.lstrip("/ "))
+            )
+    assert {
+        "tls",
+        "listen_certificate",
+        "enable_mtls",
+        "usrpwd",
+        "dictionary_file",
+        "access_control",
+    } <= commented
     assert sorted(commented - known) == []
 
 
@@ -101,7 +119,13 @@ def test_acl_config_covers_every_channel() -> None:
         assert set(policy["rules"]) <= rule_ids
         assert set(policy["subjects"]) <= {s["id"] for s in acl["subjects"]}
     exprs = {e for r in acl["rules"] for e in r["key_exprs"]}
-    for key in (KEYS.infer_all(), KEYS.state_all(), KEYS.telemetry_all(), f"{KEYS.prefix}/robot/*/goal", f"{KEYS.prefix}/alive/**"):
+    for key in (
+        KEYS.infer_all(),
+        KEYS.state_all(),
+        KEYS.telemetry_all(),
+        f"{KEYS.prefix}/robot/*/goal",
+        f"{KEYS.prefix}/alive/**",
+    ):
         assert key in exprs, key
 
 
@@ -144,10 +168,30 @@ def acl_router(tmp_path: Path, zenoh_endpoint: str) -> Iterator[str]:
 def test_acl_lets_the_protocol_through_and_nothing_else(acl_router: str) -> None:
     template = ZENOH_DIR / "client-usrpwd.json5"
     with pytest.raises(zenoh.ZError):
-        _client(acl_router, template, transport__auth__usrpwd__user="robot", transport__auth__usrpwd__password="wrong")
-    server = _client(acl_router, template, transport__auth__usrpwd__user="server", transport__auth__usrpwd__password="server-test-pw")
-    robot = _client(acl_router, template, transport__auth__usrpwd__user="robot", transport__auth__usrpwd__password="robot-test-pw")
-    other_robot = _client(acl_router, template, transport__auth__usrpwd__user="robot", transport__auth__usrpwd__password="robot-test-pw")
+        _client(
+            acl_router,
+            template,
+            transport__auth__usrpwd__user="robot",
+            transport__auth__usrpwd__password="wrong",
+        )
+    server = _client(
+        acl_router,
+        template,
+        transport__auth__usrpwd__user="server",
+        transport__auth__usrpwd__password="server-test-pw",
+    )
+    robot = _client(
+        acl_router,
+        template,
+        transport__auth__usrpwd__user="robot",
+        transport__auth__usrpwd__password="robot-test-pw",
+    )
+    other_robot = _client(
+        acl_router,
+        template,
+        transport__auth__usrpwd__user="robot",
+        transport__auth__usrpwd__password="robot-test-pw",
+    )
     got: dict[str, list[bytes]] = {}
     lock = threading.Lock()
 
@@ -169,10 +213,14 @@ def test_acl_lets_the_protocol_through_and_nothing_else(acl_router: str) -> None
         ]
 
         def ask() -> list[bytes]:
-            return [r.ok.payload.to_bytes() for r in robot.get(KEYS.infer("go1-0"), timeout=1.0) if r.ok]
+            return [
+                r.ok.payload.to_bytes() for r in robot.get(KEYS.infer("go1-0"), timeout=1.0) if r.ok
+            ]
 
         replies: list[bytes] = []
-        assert _wait_for(lambda: bool(replies.extend(ask()) or replies)), "robot got no inference reply"
+        assert _wait_for(lambda: bool(replies.extend(ask()) or replies)), (
+            "robot got no inference reply"
+        )
         assert set(replies) == {b"plan"}
         server.put(KEYS.goal("go1-0"), b"from-server")
         robot.put(KEYS.goal("go1-0"), b"from-robot")  # robots may not set goals
@@ -181,7 +229,11 @@ def test_acl_lets_the_protocol_through_and_nothing_else(acl_router: str) -> None
         time.sleep(0.3)
         assert got["goal"] == [b"from-server"]
         assert got["telemetry"] == [b"telemetry"]
-        alive = [str(r.ok.key_expr) for r in server.liveliness().get(KEYS.robots_alive(), timeout=2.0) if r.ok]
+        alive = [
+            str(r.ok.key_expr)
+            for r in server.liveliness().get(KEYS.robots_alive(), timeout=2.0)
+            if r.ok
+        ]
         assert alive == [KEYS.robot_alive("go1-0")]
         del declared
     finally:
@@ -194,7 +246,12 @@ def dev_certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     if shutil.which("openssl") is None:
         pytest.skip("openssl is not installed: cannot make test certificates")
     out = tmp_path_factory.mktemp("certs")
-    subprocess.run(["bash", str(ZENOH_DIR / "make-dev-certs.sh"), str(out)], check=True, capture_output=True, timeout=60)
+    subprocess.run(
+        ["bash", str(ZENOH_DIR / "make-dev-certs.sh"), str(out)],
+        check=True,
+        capture_output=True,
+        timeout=60,
+    )
     return out
 
 
@@ -202,7 +259,11 @@ def test_mutual_tls_with_the_example_configs(dev_certs: Path, zenoh_endpoint: st
     port = zenoh_endpoint.rsplit(":", 1)[1]
     router_config = zenoh.Config.from_file(str(ZENOH_DIR / "router-tls.json5"))
     router_config.insert_json5("listen/endpoints", json.dumps([f"tls/127.0.0.1:{port}"]))
-    for key, name in (("listen_certificate", "router.pem"), ("listen_private_key", "router-key.pem"), ("root_ca_certificate", "ca.pem")):
+    for key, name in (
+        ("listen_certificate", "router.pem"),
+        ("listen_private_key", "router-key.pem"),
+        ("root_ca_certificate", "ca.pem"),
+    ):
         router_config.insert_json5(f"transport/link/tls/{key}", json.dumps(str(dev_certs / name)))
     router = zenoh.open(router_config)
     client_tls = {
@@ -214,14 +275,27 @@ def test_mutual_tls_with_the_example_configs(dev_certs: Path, zenoh_endpoint: st
     try:
         # `localhost` is one of the names in the router certificate, like `router` in compose.
         endpoint = f"tls/localhost:{port}"
-        sessions += [_client(endpoint, ZENOH_DIR / "client-tls.json5", **client_tls) for _ in range(2)]
+        sessions += [
+            _client(endpoint, ZENOH_DIR / "client-tls.json5", **client_tls) for _ in range(2)
+        ]
         got: list[bytes] = []
-        sub = sessions[1].declare_subscriber(KEYS.telemetry("go1-0"), lambda s: got.append(s.payload.to_bytes()))
+        sub = sessions[1].declare_subscriber(
+            KEYS.telemetry("go1-0"), lambda s: got.append(s.payload.to_bytes())
+        )
         assert _wait_for(lambda: sessions[0].put(KEYS.telemetry("go1-0"), b"t") or bool(got))
         del sub
         # Without a client certificate (mTLS), and over plain TCP, the router refuses.
         with pytest.raises(zenoh.ZError):
-            _client(endpoint, ZENOH_DIR / "client-tls.json5", **{**client_tls, "transport__link__tls__enable_mtls": False, "transport__link__tls__connect_certificate": None, "transport__link__tls__connect_private_key": None})
+            _client(
+                endpoint,
+                ZENOH_DIR / "client-tls.json5",
+                **{
+                    **client_tls,
+                    "transport__link__tls__enable_mtls": False,
+                    "transport__link__tls__connect_certificate": None,
+                    "transport__link__tls__connect_private_key": None,
+                },
+            )
         with pytest.raises(zenoh.ZError):
             _client(f"tcp/127.0.0.1:{port}")
     finally:

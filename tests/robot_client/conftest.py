@@ -68,7 +68,9 @@ class ScriptedPolicy:
         self._lock = threading.Lock()
         self._timers: list[threading.Timer] = []
         self.session = zenoh.open(config.to_zenoh())
-        self._queryable = self.session.declare_queryable(KeySpace(prefix).infer_all(), self._on_query)
+        self._queryable = self.session.declare_queryable(
+            KeySpace(prefix).infer_all(), self._on_query
+        )
 
     def _reply(self, query, req: InferenceRequest, tick: int | None = None) -> None:
         tick = req.tick if tick is None else tick
@@ -94,7 +96,9 @@ class ScriptedPolicy:
         if action == "drop":
             return
         if action == "error":
-            err = ErrorReply(code=ErrorCode.OVERLOADED.value, message="scripted", server_id="scripted")
+            err = ErrorReply(
+                code=ErrorCode.OVERLOADED.value, message="scripted", server_id="scripted"
+            )
             query.reply_err(encode(err))
         elif action == "duplicate":
             self._reply(query, req)

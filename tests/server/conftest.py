@@ -25,7 +25,9 @@ TOKEN = "test-token-0123456789"
 def tiny_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A real exported checkpoint (trainer's tiny config), built once per session."""
     export = pytest.importorskip("trainer.export")
-    return export.export_random_checkpoint(tmp_path_factory.mktemp("tiny") / "tiny.onnx", config="tiny")
+    return export.export_random_checkpoint(
+        tmp_path_factory.mktemp("tiny") / "tiny.onnx", config="tiny"
+    )
 
 
 @pytest.fixture
@@ -59,7 +61,9 @@ def server_factory(ckpt_dir: Path, zenoh_endpoint: str) -> Iterator[Callable[...
     with contextlib.ExitStack() as stack:
 
         def start(**overrides: Any) -> RunningServer:
-            settings = make_settings(overrides.pop("ckpt_dir", ckpt_dir), zenoh_endpoint, **overrides)
+            settings = make_settings(
+                overrides.pop("ckpt_dir", ckpt_dir), zenoh_endpoint, **overrides
+            )
             return stack.enter_context(start_server(settings))
 
         yield start
@@ -81,7 +85,9 @@ def auth(token: str = TOKEN) -> dict[str, str]:
     return {"Authorization": f"Bearer {token}"}
 
 
-def make_request(robot_id: str = "r1", seq: int = 1, history: int = 4, deadline_s: float = 5.0, seed: int = 0) -> InferenceRequest:
+def make_request(
+    robot_id: str = "r1", seq: int = 1, history: int = 4, deadline_s: float = 5.0, seed: int = 0
+) -> InferenceRequest:
     rng = np.random.default_rng(seed)
     now = time.time()
     goals = np.tile(np.array([0.2, 0.0, 0.27], np.float32), (history, 1))
@@ -114,11 +120,15 @@ def parse(reply: Any) -> InferenceReply | ErrorReply:
     return decode(reply.err.payload.to_bytes(), ErrorReply)
 
 
-def ask(session: Any, keys: KeySpace, request: InferenceRequest, timeout: float = 3.0) -> list[InferenceReply | ErrorReply]:
+def ask(
+    session: Any, keys: KeySpace, request: InferenceRequest, timeout: float = 3.0
+) -> list[InferenceReply | ErrorReply]:
     return [parse(r) for r in send(session, keys.infer(request.robot_id), encode(request), timeout)]
 
 
-def wait_for_server(session: Any, keys: KeySpace, robot_id: str = "warmup", timeout: float = 10.0) -> None:
+def wait_for_server(
+    session: Any, keys: KeySpace, robot_id: str = "warmup", timeout: float = 10.0
+) -> None:
     """Right after connecting, a get may find no route yet: retry until a reply arrives."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -136,3 +146,31 @@ def wait_until(predicate: Callable[[], Any], timeout: float = 5.0, period: float
             return value
         time.sleep(period)
     raise TimeoutError("condition not met in time")
+
+
+def publish_telemetry(
+    session: Any,
+    robot_id: str,
+    *,
+    vx: float = 0.3,
+    goal_vx: float = 0.4,
+    mode: str = "policy",
+    latency_ms: float = 3.0,
+    tick: int = 1,
+) -> None:
+    """Publish one robot telemetry sample the way a robot would."""
+    from protocol.messages import Telemetry
+
+    telemetry = Telemetry(
+        robot_id=robot_id,
+        tick=tick,
+        time=time.time(),
+        base_lin_vel=np.array([vx, 0.0, 0.0], np.float32),
+        base_ang_vel=np.array([0.0, 0.0, 0.1], np.float32),
+        goal=np.array([goal_vx, 0.0, 0.27], np.float32),
+        contacts=[True, False, False, True],
+        mode=mode,
+        latency_ms=latency_ms,
+        deadline_misses=0,
+    )
+    session.put(KeySpace().telemetry(robot_id), encode(telemetry))

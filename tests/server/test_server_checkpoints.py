@@ -63,8 +63,12 @@ def test_failed_upload_leaves_nothing(ckpt_dir: Path) -> None:
     assert _files(ckpt_dir) == before
 
 
-@pytest.mark.parametrize(("err", "full"), [(errno.ENOSPC, True), (errno.EROFS, False), (errno.EACCES, False)])
-def test_storage_errors_are_clear(ckpt_dir: Path, monkeypatch: pytest.MonkeyPatch, err: int, full: bool) -> None:
+@pytest.mark.parametrize(
+    ("err", "full"), [(errno.ENOSPC, True), (errno.EROFS, False), (errno.EACCES, False)]
+)
+def test_storage_errors_are_clear(
+    ckpt_dir: Path, monkeypatch: pytest.MonkeyPatch, err: int, full: bool
+) -> None:
     registry = CheckpointRegistry(ckpt_dir, FAST)
     before = _files(ckpt_dir)
 
@@ -80,7 +84,17 @@ def test_storage_errors_are_clear(ckpt_dir: Path, monkeypatch: pytest.MonkeyPatc
 
 @pytest.mark.parametrize(
     "name",
-    ["../a.onnx", "/etc/passwd.onnx", "sub/a.onnx", ".hidden.onnx", "a.txt", "a.onnx/", "", "a" * 200 + ".onnx", "a\x00.onnx"],
+    [
+        "../a.onnx",
+        "/etc/passwd.onnx",
+        "sub/a.onnx",
+        ".hidden.onnx",
+        "a.txt",
+        "a.onnx/",
+        "",
+        "a" * 200 + ".onnx",
+        "a\x00.onnx",
+    ],
 )
 def test_bad_names_refused(ckpt_dir: Path, name: str) -> None:
     registry = CheckpointRegistry(ckpt_dir, FAST)
@@ -132,3 +146,18 @@ def test_restore_skips_broken_record_and_imports_path(ckpt_dir: Path, tmp_path: 
     assert (ckpt_dir / "ext.onnx").read_bytes() == external.read_bytes()
     with pytest.raises(CheckpointNotFound):
         CheckpointRegistry(tmp_path / "empty", FAST).restore("nope.onnx")
+
+
+def test_import_of_a_different_file_with_a_taken_name(ckpt_dir: Path, tmp_path: Path) -> None:
+    other = build_checkpoint(
+        tmp_path / "a.onnx", seed=9
+    )  # same name as ckpt_dir/a.onnx, new content
+    registry = CheckpointRegistry(ckpt_dir, FAST)
+    name = registry.import_file(other)
+    assert (
+        name != "a.onnx"
+        and name.startswith("a-")
+        and (ckpt_dir / name).read_bytes() == other.read_bytes()
+    )
+    assert registry.import_file(other) == name  # idempotent
+    assert registry.import_file(ckpt_dir / "b.onnx") == "b.onnx"

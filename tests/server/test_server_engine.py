@@ -25,7 +25,9 @@ def _inputs(engine: InferenceEngine, batch: int, seed: int = 0) -> tuple[np.ndar
 
 
 def test_loads_valid_checkpoint(tmp_path: Path) -> None:
-    engine = InferenceEngine.from_path(build_checkpoint(tmp_path / "a.onnx"), EngineConfig(warmup_runs=1))
+    engine = InferenceEngine.from_path(
+        build_checkpoint(tmp_path / "a.onnx"), EngineConfig(warmup_runs=1)
+    )
     assert (engine.history, engine.horizon, engine.sampling_steps) == (4, 4, 3)
     assert len(engine.checkpoint_id) == 16
     assert engine.providers[-1] == "CPUExecutionProvider"
@@ -48,9 +50,28 @@ def _bad(tmp_path: Path, **kwargs: object) -> Path:
         ({"metadata": {**default_metadata(), "history": 0}}, "`history`"),
         ({"metadata": {**default_metadata(), "protocol_version": 99}}, "protocol_version"),
         ({"metadata": {**default_metadata(), "sampler": "magic"}}, "sampler"),
-        ({"metadata": {**default_metadata(), "goal_ranges": {"vx": [1, 0], "yaw_rate": [0, 1], "height": [0.2, 0.3]}}}, "goal_ranges.vx"),
-        ({"metadata": {**default_metadata(), "default_goal": {"vx": 5.0, "yaw_rate": 0, "height": 0.27}}}, "default_goal.vx"),
-        ({"metadata": {k: v for k, v in default_metadata().items() if k != "horizon"}}, "missing keys ['horizon']"),
+        (
+            {
+                "metadata": {
+                    **default_metadata(),
+                    "goal_ranges": {"vx": [1, 0], "yaw_rate": [0, 1], "height": [0.2, 0.3]},
+                }
+            },
+            "goal_ranges.vx",
+        ),
+        (
+            {
+                "metadata": {
+                    **default_metadata(),
+                    "default_goal": {"vx": 5.0, "yaw_rate": 0, "height": 0.27},
+                }
+            },
+            "default_goal.vx",
+        ),
+        (
+            {"metadata": {k: v for k, v in default_metadata().items() if k != "horizon"}},
+            "missing keys ['horizon']",
+        ),
         ({"metadata": {**default_metadata(), "sampling_steps": 5}}, "axis 1 is 3"),
     ],
 )
@@ -86,7 +107,9 @@ def test_batched_equals_unbatched(tmp_path: Path) -> None:
     engine = InferenceEngine.from_path(build_checkpoint(tmp_path / "a.onnx"))
     states, actions, goals, noise = _inputs(engine, 5)
     batched = engine.infer(states, actions, goals, noise)
-    single = np.stack([engine.infer_one(states[i], actions[i], goals[i], noise[i]) for i in range(5)])
+    single = np.stack(
+        [engine.infer_one(states[i], actions[i], goals[i], noise[i]) for i in range(5)]
+    )
     np.testing.assert_allclose(batched, single, rtol=1e-6, atol=1e-6)
 
 
@@ -95,7 +118,9 @@ def test_real_exported_checkpoint(tiny_checkpoint: Path) -> None:
     engine = InferenceEngine.from_path(tiny_checkpoint, EngineConfig(warmup_runs=1))
     states, actions, goals, noise = _inputs(engine, 4)
     batched = engine.infer(states, actions, goals, noise)
-    single = np.stack([engine.infer_one(states[i], actions[i], goals[i], noise[i]) for i in range(4)])
+    single = np.stack(
+        [engine.infer_one(states[i], actions[i], goals[i], noise[i]) for i in range(4)]
+    )
     assert np.isfinite(batched).all()
     np.testing.assert_allclose(batched, single, rtol=1e-4, atol=1e-5)
 

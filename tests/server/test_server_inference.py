@@ -72,7 +72,9 @@ def test_bad_requests_get_error_codes(
     assert errors == 1
 
 
-def test_no_model_answers_no_model(server_factory: Callable[..., RunningServer], robot_session: Any, tmp_path: Any) -> None:
+def test_no_model_answers_no_model(
+    server_factory: Callable[..., RunningServer], robot_session: Any, tmp_path: Any
+) -> None:
     empty = tmp_path / "empty"
     server_factory(ckpt_dir=empty, checkpoint=None)
     deadline = time.monotonic() + 10
@@ -93,10 +95,15 @@ def test_overload_is_shed(server_factory: Callable[..., RunningServer], robot_se
         return real_infer(*args)
 
     engine.infer = slow_infer  # type: ignore[method-assign]
-    handlers = [send(robot_session, KEYS.infer("r1"), encode(make_request("r1", seq=i)), timeout=5.0) for i in range(10)]
+    handlers = [
+        send(robot_session, KEYS.infer("r1"), encode(make_request("r1", seq=i)), timeout=5.0)
+        for i in range(10)
+    ]
     results = [[parse(r) for r in h] for h in handlers]
     assert all(len(r) == 1 for r in results), "every request answered exactly once"
-    codes = collections.Counter(r[0].code if isinstance(r[0], ErrorReply) else "ok" for r in results)
+    codes = collections.Counter(
+        r[0].code if isinstance(r[0], ErrorReply) else "ok" for r in results
+    )
     assert codes[ErrorCode.OVERLOADED.value] >= 5 and codes["ok"] >= 1
     assert set(codes) <= {"ok", ErrorCode.OVERLOADED.value}
 
@@ -114,13 +121,22 @@ def test_concurrent_requests_are_batched_with_per_robot_noise(
     assert max(r[0].batch_size for r in replies) > 1
     noise = NoiseSource(seed=3)
     for request, (reply,) in zip(requests, replies, strict=True):
-        expected = engine.infer_one(request.states, request.actions, request.goals, noise.draw(request.robot_id, engine.noise_shape))
+        expected = engine.infer_one(
+            request.states,
+            request.actions,
+            request.goals,
+            noise.draw(request.robot_id, engine.noise_shape),
+        )
         np.testing.assert_allclose(reply.actions, expected, rtol=1e-5, atol=1e-6)
 
 
-def test_two_replicas_answer_each_request_exactly_once(server_factory: Callable[..., RunningServer]) -> None:
+def test_two_replicas_answer_each_request_exactly_once(
+    server_factory: Callable[..., RunningServer],
+) -> None:
     endpoints = [f"tcp/127.0.0.1:{free_tcp_port()}" for _ in range(2)]
-    servers = [server_factory(zenoh_listen=ep, server_id=f"srv-{i}") for i, ep in enumerate(endpoints)]
+    servers = [
+        server_factory(zenoh_listen=ep, server_id=f"srv-{i}") for i, ep in enumerate(endpoints)
+    ]
     ids = {s.context.registry.active.checkpoint_id for s in servers}
     assert len(ids) == 1
     config = ZenohConfig(mode="peer", connect=tuple(endpoints))
@@ -132,7 +148,10 @@ def test_two_replicas_answer_each_request_exactly_once(server_factory: Callable[
             # both replicas reachable before counting
             wait_for_server(session, KEYS)
         for seq in range(1, 41):
-            handlers = [(rid, send(s, KEYS.infer(rid), encode(make_request(rid, seq=seq)))) for rid, s in sessions.items()]
+            handlers = [
+                (rid, send(s, KEYS.infer(rid), encode(make_request(rid, seq=seq))))
+                for rid, s in sessions.items()
+            ]
             for rid, handler in handlers:
                 for raw in handler:
                     reply = parse(raw)

@@ -1,0 +1,272 @@
+"""`diffuseloco demo`: the whole product on one machine, no Docker, no arguments.
+
+    diffuseloco demo                      # until Ctrl-C
+    diffuseloco demo --duration 30        # bounded, then a summary
+
+Starts the policy server as a child process (`diffuseloco serve`: Zenoh peer listening on
+tcp/127.0.0.1:7447, control surface on http://127.0.0.1:8000, a freshly generated bearer token),
+waits until it is ready, reads the active checkpoint's metadata (h, default goal, goal ranges) from
+`GET /status`, then runs one simulated Go1 in real time in this process, connected to the server by
+Zenoh, and sets a first walking goal through the control surface. The server runs in its own process
+so that its Python work never competes with the control loop for the GIL.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import urllib.error
+import urllib.request
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_CHECKPOINT = Path("checkpoints") / "go1_walk.onnx"
+READY_TIMEOUT_S = 90.0
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    checkpoint: str = ""  # "" = checkpoints/go1_walk.onnx, else the only .onnx in checkpoints/
+    duration: float | None = None  # s; None = until Ctrl-C
+    http_port: int = 8000  # 0 or busy: any free port
+    zenoh_port: int = 7447  # 0 or busy: any free port
+    robot_id: str = "go1"
+    vx: float = 0.5  # m/s, first goal (clipped to the checkpoint's range)
+    realtime_factor: float = 1.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("http_port", "zenoh_port"):
+            if not 0 <= getattr(self, name) <= 65535:
+                raise ValueError(f"`{name}` must be in 0..65535. Got {getattr(self, name)}.")
+        if self.duration is not None and not self.duration > 0:
+            raise ValueError(f"`duration` must be > 0. Got {self.duration}.")
+
+
+def find_checkpoint(requested: str) -> Path:
+    """The checkpoint to serve; ValueError saying what to do when there is none."""
+    if requested:
+        path = Path(requested)
+        if not path.is_file():
+            raise ValueError(f"`--checkpoint` {requested!r} is not a file.")
+        return path.resolve()
+    if DEFAULT_CHECKPOINT.is_file():
+        return DEFAULT_CHECKPOINT.resolve()
+    found = sorted(Path("checkpoints").glob("*.onnx"))
+    if len(found) == 1:
+        return found[0].resolve()
+    raise ValueError(
+        f"no checkpoint: expected {DEFAULT_CHECKPOINT} (or pass --checkpoint PATH); "
+        f"found {[str(p) for p in found]}. Train and export one with `diffuseloco train` / `export`."
+    )
+
+
+def port_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _http(method: str, url: str, token: str | None = None, body: Any = None) -> tuple[int, Any]:
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(url, data=data, method=method)
+    req.add_header("Content-Type", "application/json")
+    if token:
+        req.add_header("Authorization", f"Bearer {token}")
+    try:
+        with urllib.request.urlopen(req, timeout=5.0) as resp:
+            return resp.status, json.loads(resp.read() or b"null")
+    except urllib.error.HTTPError as exc:
+        return exc.code, json.loads(exc.read() or b"null")
+
+
+def start_server_process(
+    checkpoint: Path, http_port: int, zenoh_endpoint: str, token: str, checkpoint_dir: str
+) -> subprocess.Popen:
+    """`diffuseloco serve` as a child process with the token in its environment."""
+    env = dict(os.environ, DIFFUSELOCO_API_TOKEN=token)
+    cmd = [
+        sys.executable,
+        "-m",
+        "diffuseloco_cli.main",
+        "--log-level",
+        "WARNING",
+        "serve",
+        "--checkpoint",
+        str(checkpoint),
+        "--checkpoint-dir",
+        checkpoint_dir,
+        "--http-host",
+        "127.0.0.1",
+        "--http-port",
+        str(http_port),
+        "--zenoh-listen",
+        zenoh_endpoint,
+        "--server-id",
+        "demo-server",
+    ]
+    return subprocess.Popen(cmd, env=env)
+
+
+def wait_ready(
+    url: str, proc: subprocess.Popen, timeout: float = READY_TIMEOUT_S
+) -> dict[str, Any]:
+    """Poll `GET /ready` until 200; returns `GET /status`. RuntimeError if the server dies or stalls."""
+    deadline = time.monotonic() + timeout
+    last: Any = None
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"the server exited with code {proc.returncode} before it was ready")
+        try:
+            code, last = _http("GET", f"{url}/ready")
+            if code == 200:
+                return _http("GET", f"{url}/status")[1]
+        except (urllib.error.URLError, ConnectionError, TimeoutError):
+            pass
+        time.sleep(0.25)
+    raise RuntimeError(f"the server was not ready after {timeout:.0f} s: {last}")
+
+
+def stop_process(proc: subprocess.Popen, timeout: float = 15.0) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            logger.warning("server did not stop in %.0f s; killing it", timeout)
+            proc.kill()
+            proc.wait()
+
+
+def _first_goal(metadata: dict[str, Any], vx: float) -> dict[str, float]:
+    ranges = metadata.get("goal_ranges") or {}
+    default = metadata.get("default_goal") or {}
+    lo, hi = ranges.get("vx", [vx, vx])
+    return {
+        "vx": float(min(max(vx, lo), hi)),
+        "yaw_rate": 0.0,
+        "height": float(default.get("height", 0.27)),
+    }
+
+
+def run_demo(config: DemoConfig) -> int:
+    """Run the demo; returns the exit code."""
+    from protocol.session import ZenohConfig
+    from robot_client.cli import stop_on_signals
+    from robot_client.config import RobotClientConfig
+    from robot_client.loop import RobotClient
+
+    try:
+        checkpoint = find_checkpoint(config.checkpoint)
+    except ValueError as exc:
+        print(f"diffuseloco demo: {exc}", file=sys.stderr)
+        return 2
+    http_port = (
+        config.http_port if config.http_port and port_free(config.http_port) else free_port()
+    )
+    if config.http_port and http_port != config.http_port:
+        print(f"port {config.http_port} is busy; the control surface uses {http_port}")
+    zenoh_port = (
+        config.zenoh_port if config.zenoh_port and port_free(config.zenoh_port) else free_port()
+    )
+    endpoint = f"tcp/127.0.0.1:{zenoh_port}"
+    url = f"http://127.0.0.1:{http_port}"
+    token = secrets.token_urlsafe(24)
+    stop = stop_on_signals()
+    with tempfile.TemporaryDirectory(prefix="diffuseloco-demo-") as ckpt_dir:
+        proc = start_server_process(checkpoint, http_port, endpoint, token, ckpt_dir)
+        try:
+            print(f"starting the server with {checkpoint.name} ...", flush=True)
+            status = wait_ready(url, proc)
+            active = status.get("active_checkpoint") or {}
+            metadata = active.get("metadata") or {}
+            default = metadata.get("default_goal") or {}
+            robot_config = RobotClientConfig(
+                robot_id=config.robot_id,
+                zenoh=ZenohConfig(mode="peer", connect=(endpoint,)),
+                history=int(metadata.get("history", 8)),
+                default_goal=(0.0, 0.0, float(default.get("height", 0.27))),
+                realtime_factor=config.realtime_factor,
+                seed=config.seed,
+                keep_records=False,
+            )
+            goal = _first_goal(metadata, config.vx)
+            _print_banner(url, token, config.robot_id, active, goal, metadata)
+            with RobotClient(robot_config, stop=stop) as client:
+                threading.Thread(
+                    target=_send_first_goal,
+                    args=(url, token, config.robot_id, goal, stop),
+                    daemon=True,
+                ).start()
+                summary = client.run(duration=config.duration, stop=stop)
+            print("\n" + summary.format(), flush=True)
+        except RuntimeError as exc:
+            print(f"diffuseloco demo: {exc}", file=sys.stderr)
+            return 1
+        finally:
+            stop_process(proc)
+    return 0
+
+
+def _send_first_goal(
+    url: str, token: str, robot_id: str, goal: dict[str, float], stop: threading.Event
+) -> None:
+    if stop.wait(1.0) or goal["vx"] == 0.0:
+        return  # stand for a second first, so the start is visible in telemetry
+    try:
+        code, body = _http("PUT", f"{url}/robots/{robot_id}/goal", token, goal)
+    except (urllib.error.URLError, ConnectionError, TimeoutError) as exc:
+        logger.warning("could not set the first goal: %s", exc)
+        return
+    if code != 200:
+        logger.warning("first goal refused (%d): %s", code, body)
+
+
+def _print_banner(
+    url: str,
+    token: str,
+    robot_id: str,
+    active: dict[str, Any],
+    goal: dict[str, float],
+    metadata: dict[str, Any],
+) -> None:
+    ranges = metadata.get("goal_ranges", {})
+    lines = [
+        "",
+        f"  control surface  {url}   (OpenAPI: {url}/docs)",
+        f"  API token        {token}",
+        f"  checkpoint       {active.get('name', '?')} ({active.get('checkpoint_id', '?')})",
+        f"  goal ranges      {json.dumps(ranges)}",
+        f"  robot            {robot_id}, walking at vx {goal['vx']:.2f} m/s in 1 s",
+        "",
+        "  try:",
+        f"    curl -X PUT {url}/robots/{robot_id}/goal -H 'Authorization: Bearer {token}' \\",
+        "         -H 'Content-Type: application/json' "
+        f'-d \'{{"vx": 0.3, "yaw_rate": 0.3, "height": {goal["height"]:.2f}}}\'',
+        f"    curl {url}/status",
+        "",
+        "  Ctrl-C stops everything.",
+        "",
+    ]
+    print("\n".join(lines), flush=True)

@@ -1,0 +1,180 @@
+"""Goal, state, telemetry and liveliness channels, the recorder, and riding out a server outage."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+from protocol.codec import decode, encode
+from protocol.keys import KeySpace
+from protocol.messages import Goal, RobotMode, RobotState, Telemetry
+from protocol.session import ZenohConfig
+from robot_client.config import RobotClientConfig
+from robot_client.loop import RobotClient
+from robot_client.recorder import record
+from tests.robot_client.conftest import ScriptedPolicy
+
+KEYS = KeySpace()
+
+
+def robot_config(zenoh: ZenohConfig, **kwargs) -> RobotClientConfig:
+    return RobotClientConfig(robot_id="go1", zenoh=zenoh, startup_wait=5.0, **kwargs)
+
+
+def wait_until(predicate, timeout: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
+
+
+def test_goals_enter_the_history_and_default_to_standing(scripted_policy, zenoh_connector) -> None:
+    policy = scripted_policy()
+    config = robot_config(zenoh_connector, lockstep=True, default_goal=(0.0, 0.0, 0.26))
+    with RobotClient(config) as client:
+        first = client.run(ticks=5)
+        assert all(np.allclose(r.goal, [0.0, 0.0, 0.26]) for r in first.records)
+        pub = policy.session  # the control surface's side of the network
+        pub.put(KEYS.goal("go1"), encode(Goal("other", 0.9, 0.0, 0.27)))  # not this robot's
+        pub.put(KEYS.goal("go1"), b"garbage")
+        pub.put(KEYS.goal("go1"), encode(Goal("go1", 0.4, -0.2, 0.28, seq=1)))
+        assert wait_until(lambda: client.transport.goals.get() is not None)
+        second = client.run(ticks=10)
+    np.testing.assert_allclose(second.records[-1].goal, [0.4, -0.2, 0.28], rtol=1e-6)
+    assert client.transport.goals.rejected == 2
+    last = max(policy.requests, key=lambda r: r.seq)
+    np.testing.assert_allclose(last.goals[-1], [0.4, -0.2, 0.28], rtol=1e-6)
+
+
+def test_state_telemetry_and_liveliness_are_published(scripted_policy, zenoh_connector) -> None:
+    policy = scripted_policy()
+    states: list[RobotState] = []
+    telemetry: list[Telemetry] = []
+    session = policy.session
+    subs = [
+        session.declare_subscriber(
+            KEYS.state("go1"),
+            lambda s: states.append(decode(s.payload.to_bytes(), expect=RobotState)),
+        ),
+        session.declare_subscriber(
+            KEYS.telemetry("go1"),
+            lambda s: telemetry.append(decode(s.payload.to_bytes(), expect=Telemetry)),
+        ),
+    ]
+    with RobotClient(robot_config(zenoh_connector, lockstep=True)) as client:
+        assert wait_until(
+            lambda: any(True for _ in session.liveliness().get(KEYS.robots_alive(), timeout=1.0))
+        )
+        time.sleep(0.3)  # let the subscribers' routes settle before publishing
+        summary = client.run(ticks=30)
+    assert wait_until(lambda: len(states) >= 30 and len(telemetry) >= 30)
+    for sub in subs:
+        sub.undeclare()
+    assert [m.tick for m in states] == list(range(30))
+    assert {m.episode for m in states} == {0}
+    for msg, rec in zip(states, summary.records, strict=True):
+        np.testing.assert_array_equal(msg.state, rec.state)
+        np.testing.assert_allclose(msg.action, rec.action, rtol=1e-6)
+    assert [m.mode for m in telemetry] == [r.mode for r in summary.records]
+    assert telemetry[0].mode == RobotMode.SAFE.value and telemetry[1].checkpoint_id == "scripted"
+    assert telemetry[-1].latency_ms > 0 and telemetry[-1].mode_changes["policy"] == 1
+    assert len(telemetry[-1].contacts) == 4 and not telemetry[-1].fallen
+    np.testing.assert_allclose(
+        telemetry[5].base_lin_vel, summary.records[5].base_lin_vel, atol=1e-6
+    )
+
+
+def test_recorder_writes_a_readable_dataset(
+    scripted_policy, zenoh_listener, zenoh_connector, tmp_path
+):
+    from sim.dataset import LocomotionDataset
+
+    scripted_policy()
+    out = tmp_path / "recorded.zarr"
+    stop = threading.Event()
+    result: dict = {}
+    thread = threading.Thread(
+        target=lambda: result.update(record(zenoh_connector, out, stop=stop)), daemon=True
+    )
+    thread.start()
+    config = robot_config(zenoh_connector, lockstep=True, episode_ticks=20)
+    with RobotClient(config) as client:
+        time.sleep(0.8)  # the recorder's subscription must reach the robot first
+        summary = client.run(ticks=60)
+        time.sleep(0.3)
+    stop.set()
+    thread.join(10.0)
+    assert result["episodes"] == 3 and result["transitions"] == 60
+    ds = LocomotionDataset(out)
+    np.testing.assert_array_equal(ds.episode_ends, [20, 40, 60])
+    np.testing.assert_array_equal(ds.array("state"), np.stack([r.state for r in summary.records]))
+    np.testing.assert_allclose(
+        ds.array("action"), np.stack([r.action for r in summary.records]), rtol=1e-6
+    )
+    assert ds.array("foot_contacts").shape == (60, 4) and ds.array("foot_contacts").any()
+    assert ds.attrs["expert_names"] == ["robot:go1"] and ds.attrs["dynamics_known"] is False
+
+
+def test_rides_out_a_server_outage_and_recovers(zenoh_listener, zenoh_connector) -> None:
+    policy = ScriptedPolicy(zenoh_listener)
+    config = robot_config(zenoh_connector)
+    result = {}
+    with RobotClient(config) as client:
+        thread = threading.Thread(
+            target=lambda: result.update(s=client.run(ticks=250)), daemon=True
+        )
+        thread.start()
+        time.sleep(1.0)
+        policy.close()  # the server and its Zenoh session go away
+        time.sleep(1.0)
+        policy = ScriptedPolicy(zenoh_listener)  # and come back on the same endpoint
+        thread.join(15.0)
+    policy.close()
+    modes = [r.mode for r in result["s"].records]
+    outage = modes[50:100]
+    assert RobotMode.SAFE.value in outage
+    first_safe = 50 + outage.index(RobotMode.SAFE.value)
+    assert RobotMode.POLICY.value in modes[first_safe:], (
+        "did not recover after the server came back"
+    )
+    assert modes[-20:] == [RobotMode.POLICY.value] * 20
+
+
+def test_client_mode_waits_for_its_router_and_survives_a_router_restart(zenoh_endpoint) -> None:
+    import zenoh
+
+    router_config = ZenohConfig(mode="router", listen=(zenoh_endpoint,))
+    client_config = ZenohConfig(mode="client", connect=(zenoh_endpoint,))
+    made: dict = {}
+    # The robot starts before any router exists: its session keeps trying to open.
+    opener = threading.Thread(
+        target=lambda: made.update(c=RobotClient(robot_config(client_config))), daemon=True
+    )
+    opener.start()
+    time.sleep(0.5)
+    router = zenoh.open(router_config.to_zenoh())
+    policy = ScriptedPolicy(client_config)
+    opener.join(10.0)
+    client = made["c"]
+    result: dict = {}
+    try:
+        thread = threading.Thread(
+            target=lambda: result.update(s=client.run(ticks=250)), daemon=True
+        )
+        thread.start()
+        time.sleep(1.5)
+        router.close()  # the whole network goes away ...
+        time.sleep(0.8)
+        router = zenoh.open(router_config.to_zenoh())  # ... and comes back
+        thread.join(15.0)
+    finally:
+        client.close()
+        policy.close()
+        router.close()
+    modes = [r.mode for r in result["s"].records]
+    assert RobotMode.SAFE.value in modes[60:140]
+    assert modes[-20:] == [RobotMode.POLICY.value] * 20

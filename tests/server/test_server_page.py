@@ -1,0 +1,89 @@
+"""The operator page in headless Chromium (Debian's, via playwright's Python API): moving a slider
+publishes a Goal on Zenoh, and telemetry published on Zenoh shows up on the page."""
+
+from __future__ import annotations
+
+import os
+import queue
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+from protocol import Goal, KeySpace, decode
+from server.runner import RunningServer
+from tests.server.conftest import TOKEN, publish_telemetry
+
+CHROMIUM = os.environ.get("DIFFUSELOCO_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+KEYS = KeySpace()
+
+pytestmark = pytest.mark.skipif(
+    not os.path.exists(CHROMIUM), reason=f"no Chromium at {CHROMIUM} (apt-get install -y chromium)"
+)
+
+
+@pytest.fixture
+def page() -> Iterator[Any]:
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        try:
+            yield browser.new_page()
+        finally:
+            browser.close()
+
+
+def test_slider_publishes_goal_and_telemetry_shows(
+    server: RunningServer, robot_session: Any, page: Any
+) -> None:
+    goals: queue.Queue[Goal] = queue.Queue()
+    sub = robot_session.declare_subscriber(
+        KEYS.goal("go1"), lambda s: goals.put(decode(s.payload.to_bytes(), Goal))
+    )
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+
+    page.goto(server.http_url + "/")
+    page.wait_for_selector("body[data-events=connected]", timeout=10_000)
+    page.fill("#token", TOKEN)
+    # a robot appears on the page once its telemetry arrives
+    card = page.locator(".robot[data-robot=go1]")
+    deadline = time.monotonic() + 10
+    while card.count() == 0 and time.monotonic() < deadline:
+        publish_telemetry(robot_session, "go1", vx=0.25, mode="policy", latency_ms=4.2, tick=1)
+        time.sleep(0.1)
+    assert card.count() == 1
+    assert page.locator("#active-checkpoint").inner_text().startswith("a.onnx")
+
+    slider = card.locator("input.goal-vx")
+    assert (slider.get_attribute("min"), slider.get_attribute("max")) == ("-0.5", "1")
+    slider.focus()
+    for _ in range(5):
+        page.keyboard.press("ArrowRight")
+    goal = goals.get(timeout=10)
+    assert goal.robot_id == "go1" and goal.vx > 0.0 and goal.height == pytest.approx(0.27, abs=1e-6)
+    page.wait_for_function(
+        "document.querySelector('#msg').textContent.includes('sent to go1')", timeout=5_000
+    )
+
+    publish_telemetry(
+        robot_session, "go1", vx=0.61, goal_vx=goal.vx, mode="plan_buffer", latency_ms=12.5, tick=2
+    )
+    page.wait_for_function(
+        "document.querySelector('.robot[data-robot=go1] .mode').textContent === 'plan_buffer'",
+        timeout=5_000,
+    )
+    assert card.locator(".latency").inner_text() == "12.5"
+    assert card.locator(".measured-vx").inner_text() == "0.61"
+    assert not errors, errors
+    sub.undeclare()
