@@ -15,6 +15,7 @@ import argparse
 import json
 import os
 import signal
+import socket
 import sys
 import threading
 from typing import Any
@@ -38,6 +39,11 @@ def stop_on_signals() -> threading.Event:
     return stop
 
 
+def _resolve_robot_id(value: str) -> str:
+    """`auto` names the robot after its host, so `docker compose --scale` gives distinct ids."""
+    return socket.gethostname() if value == "auto" else value
+
+
 def _robot(args: argparse.Namespace) -> int:
     if args.video:
         os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported
@@ -48,7 +54,7 @@ def _robot(args: argparse.Namespace) -> int:
 
     try:
         config = RobotClientConfig(
-            robot_id=args.robot_id,
+            robot_id=_resolve_robot_id(args.robot_id),
             zenoh=zenoh_config_from_args(args),
             prefix=args.zenoh_prefix,
             lockstep=args.lockstep,
@@ -130,7 +136,11 @@ def register(sub: Any) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--robot-id", default=_env("ROBOT_ID", "go1"), help="env DIFFUSELOCO_ROBOT_ID")
+    p.add_argument(
+        "--robot-id",
+        default=_env("ROBOT_ID", "go1"),
+        help="robot id, or `auto` for the host name (env DIFFUSELOCO_ROBOT_ID)",
+    )
     p.add_argument(
         "--lockstep",
         action="store_true",
