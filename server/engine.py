@@ -6,7 +6,7 @@ Usable on its own (no Zenoh, no HTTP), e.g. as an in-process policy for evaluati
 
     engine = InferenceEngine.from_path("checkpoints/walk.onnx", EngineConfig(intra_op_threads=1))
     noise = NoiseSource(seed=0)
-    plan = engine.infer_one(states, actions, goals, noise.draw("go1", engine.noise_shape))  # (n, 12)
+    plan = engine.infer_one(states, actions, goals, noise.draw("go1", seq, engine.noise_shape))  # (n, 12)
 
 Loading validates everything the server relies on (DESIGN.md §6): the JSON metadata against the
 protocol's spaces, the graph's input/output names, ranks, fixed dims and dtypes against the
@@ -99,24 +99,18 @@ def checkpoint_id_of(data: bytes) -> str:
 
 
 class NoiseSource:
-    """Standard-normal noise from one seeded numpy generator per robot (reproducible per robot)."""
+    """Standard-normal sampling noise, a pure function of (seed, robot id, request seq).
 
-    def __init__(self, seed: int = 0, max_robots: int = 4096) -> None:
+    Stateless on purpose: any replica answers a given request with the same actions, a lockstep
+    evaluation is reproducible against a long-running server, and nothing grows per robot.
+    """
+
+    def __init__(self, seed: int = 0) -> None:
         self.seed = seed
-        self.max_robots = max_robots
-        self._generators: dict[str, np.random.Generator] = {}
 
-    def generator(self, robot_id: str) -> np.random.Generator:
-        gen = self._generators.get(robot_id)
-        if gen is None:
-            if len(self._generators) >= self.max_robots:  # bounded: forget the oldest robot
-                self._generators.pop(next(iter(self._generators)), None)
-            gen = np.random.default_rng([self.seed, zlib.crc32(robot_id.encode())])
-            self._generators[robot_id] = gen
-        return gen
-
-    def draw(self, robot_id: str, shape: tuple[int, ...]) -> np.ndarray:
-        return self.generator(robot_id).standard_normal(shape, dtype=np.float32)
+    def draw(self, robot_id: str, seq: int, shape: tuple[int, ...]) -> np.ndarray:
+        gen = np.random.default_rng([self.seed, zlib.crc32(robot_id.encode()), seq])
+        return gen.standard_normal(shape, dtype=np.float32)
 
 
 def _session_options(config: EngineConfig) -> ort.SessionOptions:

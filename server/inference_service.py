@@ -295,7 +295,10 @@ class InferenceService:
         actions = np.stack([r.request.actions for r in ready])  # (B, h, 12)
         goals = np.stack([r.request.goals for r in ready])  # (B, h, 3)
         noise = np.stack(
-            [self._noise.draw(r.request.robot_id, engine.noise_shape) for r in ready]
+            [
+                self._noise.draw(r.request.robot_id, r.request.seq, engine.noise_shape)
+                for r in ready
+            ]
         )  # (B,S,n,12)
         t0 = time.perf_counter()
         try:

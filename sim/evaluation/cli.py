@@ -28,6 +28,11 @@ def _goals(args: argparse.Namespace):
     return SUITES[args.suite]
 
 
+def _finite(x: float) -> float | None:
+    """NaN (undefined metric) becomes None so that the JSON stays strict."""
+    return float(x) if np.isfinite(x) else None
+
+
 def evaluate(
     policy_spec: str,
     goals,
@@ -80,8 +85,8 @@ def evaluate(
                     "fell": trial.fell,
                     "duration_s": trial.duration,
                     "distance_m": trial.distance,
-                    "ev_pct": metrics.velocity_error_pct(trial.time, measured, goal[col]),
-                    "rms_err": metrics.rms_error(trial.time, measured, goal[col]),
+                    "ev_pct": _finite(metrics.velocity_error_pct(trial.time, measured, goal[col])),
+                    "rms_err": _finite(metrics.rms_error(trial.time, measured, goal[col])),
                     "mean_vx": float(np.mean(trial.vx[trial.time > 3.0]))
                     if trial.duration > 3
                     else None,
@@ -99,7 +104,8 @@ def evaluate(
                 from sim.evaluation.plots import plot_trial
 
                 plot_trial(trial, plots, sg.name)
-        evs = [t["ev_pct"] for t in per_trial if not t["fell"] and np.isfinite(t["ev_pct"])]
+        evs = [t["ev_pct"] for t in per_trial if not t["fell"] and t["ev_pct"] is not None]
+        rms = [t["rms_err"] for t in per_trial if not t["fell"] and t["rms_err"] is not None]
         shares: dict[str, float] = {}
         for t in per_trial:
             for g, v in t["gait_share"].items():
@@ -113,9 +119,7 @@ def evaluate(
                 "stability_pct": metrics.stability_pct([t["fell"] for t in per_trial]),
                 "ev_pct_mean": float(np.mean(evs)) if evs else None,
                 "ev_pct_std": float(np.std(evs)) if evs else None,
-                "rms_err_mean": float(np.mean([t["rms_err"] for t in per_trial if not t["fell"]]))
-                if evs
-                else None,
+                "rms_err_mean": float(np.mean(rms)) if rms else None,
                 "gait_share": shares,
                 "per_trial": per_trial,
             }

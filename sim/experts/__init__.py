@@ -13,7 +13,7 @@ from sim.experts.gait import BOUND, GAITS, PACE, PRONK, TROT, GaitSpec, PhaseSch
 GOAL_RANGES: dict[str, GoalRange] = {
     "trot": GoalRange(vx=(0.0, 0.8), yaw_rate=(-0.5, 0.5), height=(0.25, 0.30)),
     "pace": GoalRange(vx=(0.1, 0.8), yaw_rate=(-0.4, 0.4), height=(0.25, 0.30)),
-    "bound": GoalRange(vx=(0.2, 0.7), yaw_rate=(-0.25, 0.25), height=(0.25, 0.30)),
+    "bound": GoalRange(vx=(0.2, 0.65), yaw_rate=(-0.25, 0.25), height=(0.25, 0.30)),
     "pronk": GoalRange(vx=(0.0, 0.6), yaw_rate=(-0.3, 0.3), height=(0.25, 0.30)),
 }
 

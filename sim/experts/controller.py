@@ -44,6 +44,8 @@ class FeedbackGains:
     lateral: float = 0.5  # lateral sweep m/s per m/s of lateral drift
     placement_clip: float = 0.05  # m, Raibert + capture-point offset
     velocity_filter: float = 0.15  # low-pass weight per tick for the measured velocity
+    max_accel: float = 1.0  # m/s², slew limit on the commanded forward velocity
+    max_yaw_accel: float = 2.0  # rad/s², slew limit on the commanded yaw rate
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
@@ -78,6 +80,7 @@ class ModelBasedGait:
         self._speed_i = 0.0
         self._height_i = 0.0
         self._yaw_des = 0.0
+        self._command: np.ndarray | None = None  # slew-limited (vx, yaw_rate)
 
     def reset(self, truth: TrueState) -> None:
         self.clock.reset(0.0)
@@ -89,6 +92,16 @@ class ModelBasedGait:
         self._speed_i = 0.0
         self._height_i = 0.0
         self._yaw_des = truth.yaw
+        self._command = None
+
+    def _slew(self, vx: float, yaw_rate: float) -> tuple[float, float]:
+        """Rate-limit goal steps so that a jump in the goal does not upset the gait."""
+        target = np.array([vx, yaw_rate])
+        if self._command is None:
+            self._command = np.array([0.0, 0.0])
+        step = np.array([self.gains.max_accel, self.gains.max_yaw_accel]) * self.dt
+        self._command = self._command + np.clip(target - self._command, -step, step)
+        return float(self._command[0]), float(self._command[1])
 
     # ------------------------------------------------------------------ feedback
     def _velocity_commands(self, truth: TrueState, vx_cmd: float, yaw_cmd: float):
@@ -123,7 +136,8 @@ class ModelBasedGait:
 
     # ------------------------------------------------------------------ act
     def act(self, truth: TrueState, goal: np.ndarray) -> np.ndarray:
-        vx_cmd, yaw_cmd, height_cmd = (float(x) for x in goal)
+        vx_goal, yaw_goal, height_cmd = (float(x) for x in goal)
+        vx_cmd, yaw_cmd = self._slew(vx_goal, yaw_goal)
         gait, g, dt = self.gait, self.gains, self.dt
         v_eff, yaw_eff, v_meas = self._velocity_commands(truth, vx_cmd, yaw_cmd)
         ext = self._leg_extension(truth, height_cmd)

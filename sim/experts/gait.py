@@ -38,7 +38,7 @@ class GaitSpec:
 
 
 TROT = GaitSpec("trot", (0.0, 0.5, 0.5, 0.0), 2.5, 0.6, 0.06, 0.0)
-PACE = GaitSpec("pace", (0.0, 0.5, 0.0, 0.5), 3.0, 0.6, 0.08, 0.03)
+PACE = GaitSpec("pace", (0.0, 0.5, 0.0, 0.5), 3.0, 0.75, 0.08, 0.03)
 BOUND = GaitSpec("bound", (0.0, 0.0, 0.5, 0.5), 3.0, 0.75, 0.08, 0.0)
 PRONK = GaitSpec("pronk", (0.0, 0.0, 0.0, 0.0), 3.5, 0.8, 0.06, 0.0)
 GAITS: dict[str, GaitSpec] = {g.name: g for g in (TROT, PACE, BOUND, PRONK)}

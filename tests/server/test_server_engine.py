@@ -132,11 +132,13 @@ def test_wrong_input_shape_is_value_error(tmp_path: Path) -> None:
         engine.infer(states[:, :3], actions, goals, noise)
 
 
-def test_noise_is_seeded_per_robot() -> None:
+def test_noise_is_a_function_of_seed_robot_and_seq() -> None:
     a, b = NoiseSource(seed=7), NoiseSource(seed=7)
-    x = a.draw("r1", (3, 4, 12))
-    assert np.array_equal(x, b.draw("r1", (3, 4, 12)))
-    assert not np.array_equal(a.draw("r2", (3, 4, 12)), NoiseSource(seed=7).draw("r1", (3, 4, 12)))
+    x = a.draw("r1", 5, (3, 4, 12))
+    assert np.array_equal(x, b.draw("r1", 5, (3, 4, 12)))  # any replica, any time
+    assert not np.array_equal(x, a.draw("r1", 6, (3, 4, 12)))
+    assert not np.array_equal(x, a.draw("r2", 5, (3, 4, 12)))
+    assert not np.array_equal(x, NoiseSource(seed=8).draw("r1", 5, (3, 4, 12)))
     assert x.dtype == np.float32
 
 

@@ -125,7 +125,7 @@ def test_concurrent_requests_are_batched_with_per_robot_noise(
             request.states,
             request.actions,
             request.goals,
-            noise.draw(request.robot_id, engine.noise_shape),
+            noise.draw(request.robot_id, request.seq, engine.noise_shape),
         )
         np.testing.assert_allclose(reply.actions, expected, rtol=1e-5, atol=1e-6)
 

@@ -1,0 +1,137 @@
+"""A served checkpoint as a lockstep `SequencePolicy`: each call is one inference query over Zenoh.
+
+`diffuseloco eval --policy checkpoint:PATH --via zenoh` runs sim's evaluation harness with this
+policy against a real `diffuseloco serve` process, so the served path and the in-process path
+(`server.engine_policy.EnginePolicy`) are measured by the same harness. Request numbers count calls
+from 1 under one robot id, as the in-process policy does, so both see the same sampling noise.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import numpy as np
+
+from protocol.codec import decode, encode
+from protocol.errors import ErrorCode, ProtocolError
+from protocol.keys import KeySpace
+from protocol.messages import ErrorReply, InferenceReply, InferenceRequest
+
+
+class RemotePolicyError(RuntimeError):
+    """The server answered with an error, or not at all, within the timeout."""
+
+
+class RemotePolicy:
+    """Blocking inference queries to whichever server replica answers (QueryTarget.BEST_MATCHING)."""
+
+    def __init__(
+        self,
+        session: Any,
+        keys: KeySpace,
+        history: int,
+        horizon: int,
+        robot_id: str = "eval",
+        timeout: float = 10.0,
+    ) -> None:
+        import zenoh
+
+        self._zenoh = zenoh
+        self.history = history
+        self.horizon = horizon
+        self._session = session
+        self._key = keys.infer(robot_id)
+        self._robot_id = robot_id
+        self._timeout = timeout
+        self._seq = 0
+        self.checkpoint_ids: set[str] = set()
+        self.round_trip_ms: list[float] = []
+
+    def reset(self) -> None:
+        """Nothing to clear: the history lives with the caller and seq keeps counting."""
+
+    def wait_until_served(self, timeout: float) -> None:
+        """Block until a server answers (routes appear a moment after connecting)."""
+        querier = self._session.declare_querier(
+            self._key, target=self._zenoh.QueryTarget.BEST_MATCHING
+        )
+        try:
+            end = time.monotonic() + timeout
+            while not querier.matching_status.matching:
+                if time.monotonic() > end:
+                    raise RemotePolicyError(f"no inference server reachable on {self._key}")
+                time.sleep(0.05)
+        finally:
+            querier.undeclare()
+
+    def __call__(
+        self, states: np.ndarray, prev_actions: np.ndarray, goals: np.ndarray
+    ) -> np.ndarray:
+        self._seq += 1
+        now = time.time()
+        request = InferenceRequest(
+            robot_id=self._robot_id,
+            seq=self._seq,
+            tick=self._seq,
+            sent_at=now,
+            deadline=now + self._timeout,  # lockstep: the simulator waits
+            states=states,
+            actions=prev_actions,
+            goals=goals,
+        )
+        start = time.perf_counter()
+        replies = self._session.get(
+            self._key,
+            payload=encode(request),
+            target=self._zenoh.QueryTarget.BEST_MATCHING,
+            timeout=self._timeout,
+        )
+        for reply in replies:
+            if reply.ok is not None:
+                answer = decode(reply.ok.payload.to_bytes(), InferenceReply)
+                if answer.seq != self._seq:
+                    continue  # not ours: never apply another request's plan
+                self.round_trip_ms.append((time.perf_counter() - start) * 1e3)
+                self.checkpoint_ids.add(answer.checkpoint_id)
+                return answer.actions
+            try:
+                error = decode(reply.err.payload.to_bytes(), ErrorReply)
+                raise RemotePolicyError(f"server error [{error.code}] {error.message}")
+            except ProtocolError as exc:
+                raise RemotePolicyError(f"undecodable error reply: {exc}") from exc
+        raise RemotePolicyError(
+            f"no reply to seq {self._seq} within {self._timeout} s ({ErrorCode.DEADLINE_EXPIRED})"
+        )
+
+
+@contextmanager
+def served_checkpoint(path: str, ready_timeout: float = 120.0) -> Iterator[RemotePolicy]:
+    """Start `diffuseloco serve` on `path` (loopback, insecure-local, its own temp checkpoint dir),
+    yield a `RemotePolicy` connected to it over Zenoh, and stop the server on exit."""
+    import secrets
+    import tempfile
+    from pathlib import Path
+
+    from protocol.session import ZenohConfig, open_session
+    from robot_client.demo import free_port, start_server_process, stop_process, wait_ready
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    http_port = free_port()
+    with tempfile.TemporaryDirectory(prefix="diffuseloco-eval-") as ckpt_dir:
+        proc = start_server_process(
+            Path(path), http_port, endpoint, secrets.token_urlsafe(24), ckpt_dir
+        )
+        try:
+            status = wait_ready(f"http://127.0.0.1:{http_port}", proc, timeout=ready_timeout)
+            meta = status["active_checkpoint"]["metadata"]
+            with open_session(ZenohConfig(mode="peer", connect=(endpoint,))) as session:
+                policy = RemotePolicy(
+                    session, KeySpace(), history=int(meta["history"]), horizon=int(meta["horizon"])
+                )
+                policy.wait_until_served(timeout=30.0)
+                yield policy
+        finally:
+            stop_process(proc)
