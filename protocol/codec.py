@@ -348,7 +348,9 @@ def decode_any(data: bytes | bytearray | memoryview, max_bytes: int = MAX_PAYLOA
     schema = _SCHEMAS[cls]
     unknown = set(body) - set(schema) - {"kind", "version"}
     if unknown:
-        raise _fail(ErrorCode.UNKNOWN_FIELD, f"unknown fields {sorted(map(str, unknown))[:5]}")
+        # Names are the sender's: cut them short, or the error reply would outgrow MAX_STRING.
+        names = [name[:40] for name in sorted(map(str, unknown))[:5]]
+        raise _fail(ErrorCode.UNKNOWN_FIELD, f"unknown fields {names}")
     dims: dict[str, int] = {}
     values: dict[str, Any] = {"version": version}
     for name, spec in schema.items():

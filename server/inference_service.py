@@ -43,7 +43,7 @@ from protocol import (
     KeySpace,
     ProtocolError,
 )
-from protocol.codec import decode, encode
+from protocol.codec import MAX_STRING, decode, encode
 from protocol.messages import Telemetry
 from server.checkpoints import ActiveModel, CheckpointRegistry
 from server.engine import NoiseSource
@@ -359,7 +359,7 @@ class InferenceService:
         robot_id = request.robot_id if request is not None else item.key.rsplit("/", 1)[-1][:128]
         reply = ErrorReply(
             code=code.value,
-            message=message,
+            message=message[:MAX_STRING],  # a longer one would not decode on the robot
             server_id=self.config.server_id,
             robot_id=robot_id,
             seq=None if request is None else request.seq,

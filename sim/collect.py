@@ -72,9 +72,17 @@ class CollectConfig:
                 raise ValueError(f"`{name}` must be (lo, hi) with 0 < lo <= hi. Got {(lo, hi)}.")
 
     def fingerprint(self) -> str:
+        """Hash of everything that determines the data: this config (less `out` and `workers`),
+        the seed, the experts' gait parameters, goal ranges and feedback gains."""
+        from sim.experts import GAITS, GOAL_RANGES, FeedbackGains
+
         blob = dataclasses.asdict(self)
         blob.pop("out")
         blob.pop("workers")
+        blob["gaits"] = {n: dataclasses.asdict(GAITS[n]) for n in self.experts}
+        blob["goal_ranges"] = {n: GOAL_RANGES[n].as_dict() for n in self.experts}
+        blob["feedback_gains"] = dataclasses.asdict(FeedbackGains())
+        blob["pd_gains"] = [consts.KP_NOMINAL, consts.KD_NOMINAL]
         return hashlib.sha256(json.dumps(blob, sort_keys=True).encode()).hexdigest()[:16]
 
     def shard_counts(self) -> list[int]:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 from fastapi import FastAPI, Request, status
+from fastapi.encoders import jsonable_encoder
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
@@ -58,6 +60,17 @@ def create_app(context: ServerContext) -> FastAPI:
     @app.exception_handler(ServerError)
     async def _server_error(_: Request, exc: ServerError) -> JSONResponse:
         return JSONResponse({"detail": exc.reason}, status_code=_status_of(exc))
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation_error(_: Request, exc: RequestValidationError) -> JSONResponse:
+        # FastAPI's default handler echoes each bad `input`: a NaN or Infinity in the body cannot
+        # be rendered as JSON (a 500), and a large body would be sent back whole. Keep where and
+        # why (`loc`, `msg`, `type`), drop the input and its context.
+        errors = [{k: v for k, v in e.items() if k not in ("input", "ctx")} for e in exc.errors()]
+        return JSONResponse(
+            {"detail": jsonable_encoder(errors)},
+            status_code=status.HTTP_422_UNPROCESSABLE_CONTENT,
+        )
 
     limit = context.settings.max_upload_bytes + _MULTIPART_SLACK
 

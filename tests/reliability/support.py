@@ -1,0 +1,385 @@
+"""Shared tools of the reliability suite (and of `scripts/soak.py`): valid requests, a well-behaved
+request stream that measures itself, reply parsing and a results sink.
+
+    stream = RequestStream(session, KeySpace(), "good-0", rate_hz=50.0, history=8)
+    stream.start(); ...; stats = stream.stop()     # StreamStats: sent, ok, misses, duplicates, ...
+
+A stream sends one `InferenceRequest` per period with a `Callback` handler (never blocks on the
+reply), keeps every answer it gets per sequence number, and after `stop()` reports what a robot
+would care about: requests with no answer, answers beyond the deadline (misses), answers that name
+another seq or tick (mismatched), sequence numbers answered more than once (duplicates), error
+codes, and round-trip percentiles.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from protocol import ErrorReply, InferenceReply, InferenceRequest, KeySpace, decode, encode
+from protocol.errors import ProtocolError
+
+CONTROL_PERIOD_S = 0.02  # 50 Hz (DESIGN.md §4)
+REPORT_ENV = "DIFFUSELOCO_RELIABILITY_REPORT"
+DEFAULT_REPORT = Path("runs/reliability/report.json")
+
+
+def make_request(
+    robot_id: str = "good-0",
+    seq: int = 1,
+    tick: int | None = None,
+    history: int = 8,
+    deadline_s: float = 5.0,
+    seed: int | None = None,
+) -> InferenceRequest:
+    """A valid request (plausible proprioception near the stand pose)."""
+    rng = np.random.default_rng(seq if seed is None else seed)
+    now = time.time()
+    states = rng.normal(0.0, 0.05, (history, 30)).astype(np.float32)  # (h, 30)
+    states[:, 26] = -1.0  # projected gravity of a level base
+    return InferenceRequest(
+        robot_id=robot_id,
+        seq=seq,
+        tick=seq if tick is None else tick,
+        sent_at=now,
+        deadline=now + deadline_s,
+        states=states,
+        actions=rng.normal(0.0, 0.05, (history, 12)).astype(np.float32),  # (h, 12) rad
+        goals=np.tile(np.array([0.3, 0.0, 0.27], np.float32), (history, 1)),  # (h, 3)
+    )
+
+
+def parse_reply(reply: Any) -> InferenceReply | ErrorReply | str:
+    """A Zenoh reply as the protocol message it carries, or `"undecodable:<code>"`."""
+    ok = reply.ok
+    payload = ok.payload.to_bytes() if ok is not None else reply.err.payload.to_bytes()
+    try:
+        return decode(payload, InferenceReply) if ok is not None else decode(payload, ErrorReply)
+    except ProtocolError as exc:
+        return f"undecodable:{exc.code.value}"
+
+
+def query(session: Any, key: str, payload: bytes, timeout: float = 3.0) -> list[Any]:
+    """One blocking query (BEST_MATCHING, no consolidation), every reply parsed."""
+    replies = session.get(
+        key,
+        payload=payload,
+        target=zenoh.QueryTarget.BEST_MATCHING,
+        consolidation=zenoh.ConsolidationMode.NONE,
+        timeout=timeout,
+    )
+    return [parse_reply(r) for r in replies]
+
+
+def wait_for_server(session: Any, keys: KeySpace, history: int = 8, timeout: float = 30.0) -> None:
+    """Right after connecting a get may find no route yet: retry until an inference reply comes."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        replies = query(session, keys.infer("warmup"), encode(make_request("warmup")), 1.0)
+        if any(isinstance(r, InferenceReply) for r in replies):
+            return
+        time.sleep(0.1)
+    raise TimeoutError(f"no inference server answered within {timeout} s")
+
+
+@dataclass
+class _Sent:
+    tick: int
+    sent: float  # time.monotonic()
+    deadline: float  # time.monotonic()
+    answers: list[tuple[float, Any]] = field(default_factory=list)
+    finished: bool = False
+
+
+@dataclass
+class StreamStats:
+    """What one stream saw. `misses` = requests without an OK reply by their deadline."""
+
+    robot_id: str
+    sent: int = 0
+    ok: int = 0
+    errors: dict[str, int] = field(default_factory=dict)
+    no_answer: int = 0
+    misses: int = 0
+    late_ok: int = 0
+    duplicates: int = 0
+    mismatched: int = 0
+    checkpoint_ids: list[str] = field(default_factory=list)  # in order of change
+    latency_ms: dict[str, float] = field(default_factory=dict)  # OK replies only
+    latencies: list[float] = field(default_factory=list, repr=False)
+
+    def as_dict(self) -> dict[str, Any]:
+        out = asdict(self)
+        out.pop("latencies")
+        return out
+
+
+def percentiles(values: list[float]) -> dict[str, float]:
+    if not values:
+        return {}
+    arr = np.asarray(values)
+    out = {f"p{q}": round(float(np.percentile(arr, q)), 3) for q in (50, 90, 99)}
+    out["max"] = round(float(arr.max()), 3)
+    return out
+
+
+class RequestStream:
+    """A robot-like stream of valid requests at `rate_hz`, each due `deadline_s` after sending."""
+
+    def __init__(
+        self,
+        session: Any,
+        keys: KeySpace,
+        robot_id: str,
+        rate_hz: float = 50.0,
+        history: int = 8,
+        deadline_s: float = CONTROL_PERIOD_S,
+        query_timeout_s: float = 1.0,
+        first_seq: int = 1,
+    ) -> None:
+        self.session, self.keys, self.robot_id = session, keys, robot_id
+        self.period = 1.0 / rate_hz
+        self.history = history
+        self.deadline_s = deadline_s
+        self.query_timeout_s = query_timeout_s
+        self._seq = first_seq - 1
+        self._sent: dict[int, _Sent] = {}
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        # One template request, re-stamped per send: building arrays each period costs CPU that
+        # a loaded 2-core CI machine does not have.
+        self._template = make_request(robot_id, history=history)
+
+    def start(self) -> RequestStream:
+        self._thread = threading.Thread(target=self._run, name=f"stream-{self.robot_id}")
+        self._thread.daemon = True
+        self._thread.start()
+        return self
+
+    def send_one(self) -> int:
+        """Send the next request now; returns its seq."""
+        self._seq += 1
+        seq = self._seq
+        now_wall, now = time.time(), time.monotonic()
+        req = self._template
+        req.seq, req.tick, req.sent_at, req.deadline = seq, seq, now_wall, now_wall + self.deadline_s
+        record = _Sent(seq, now, now + self.deadline_s)
+        with self._lock:
+            self._sent[seq] = record
+        handler = zenoh.handlers.Callback(
+            lambda reply: self._on_reply(seq, reply), lambda: self._on_finish(seq)
+        )
+        try:
+            self.session.get(
+                self.keys.infer(self.robot_id),
+                handler,
+                payload=encode(req),
+                target=zenoh.QueryTarget.BEST_MATCHING,
+                consolidation=zenoh.ConsolidationMode.NONE,
+                timeout=self.query_timeout_s,
+            )
+        except zenoh.ZError:
+            self._on_finish(seq)
+        return seq
+
+    def _run(self) -> None:
+        next_at = time.monotonic()
+        while not self._stop.is_set():
+            self.send_one()
+            next_at += self.period
+            delay = next_at - time.monotonic()
+            if delay > 0:
+                self._stop.wait(delay)
+            elif delay < -5 * self.period:  # stalled (a loaded machine): do not burst to catch up
+                next_at = time.monotonic()
+
+    def _on_reply(self, seq: int, reply: Any) -> None:
+        message = parse_reply(reply)
+        with self._lock:
+            self._sent[seq].answers.append((time.monotonic(), message))
+
+    def _on_finish(self, seq: int) -> None:
+        with self._lock:
+            self._sent[seq].finished = True
+
+    def stop(self, drain_s: float | None = None) -> StreamStats:
+        """Stop sending, wait for open queries to end, and summarize."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(5.0)
+        end = time.monotonic() + (self.query_timeout_s + 1.0 if drain_s is None else drain_s)
+        while time.monotonic() < end:
+            with self._lock:
+                if all(s.finished for s in self._sent.values()):
+                    break
+            time.sleep(0.02)
+        return self.stats()
+
+    def stats(self) -> StreamStats:
+        stats = StreamStats(self.robot_id)
+        errors: Counter[str] = Counter()
+        with self._lock:
+            records = sorted(self._sent.items())
+        for seq, rec in records:
+            stats.sent += 1
+            if not rec.answers:
+                stats.no_answer += 1
+            if len(rec.answers) > 1:
+                stats.duplicates += 1
+            got_ok_in_time = False
+            for at, message in rec.answers:
+                if isinstance(message, InferenceReply):
+                    if message.seq != seq or message.tick != rec.tick:
+                        stats.mismatched += 1
+                        continue
+                    stats.ok += 1
+                    stats.latencies.append((at - rec.sent) * 1e3)
+                    if at <= rec.deadline:
+                        got_ok_in_time = True
+                    else:
+                        stats.late_ok += 1
+                    if not stats.checkpoint_ids or stats.checkpoint_ids[-1] != message.checkpoint_id:
+                        stats.checkpoint_ids.append(message.checkpoint_id)
+                elif isinstance(message, ErrorReply):
+                    errors[message.code] += 1
+                    if message.seq not in (None, seq):
+                        stats.mismatched += 1
+                else:
+                    errors[str(message)] += 1
+            stats.misses += not got_ok_in_time
+        stats.errors = dict(errors)
+        stats.latency_ms = percentiles(stats.latencies)
+        return stats
+
+
+# Streams in their own process ------------------------------------------------------------------
+
+
+def _streams_main(argv: list[str] | None = None) -> int:
+    """`python -m tests.reliability.support --endpoint E --robots a,b --rate 50 --history 8`:
+    stream until stdin closes (or `--seconds` pass), then print every stream's stats as JSON."""
+    import argparse
+    import sys
+
+    from protocol.session import ZenohConfig, open_session
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--endpoint", required=True)
+    parser.add_argument("--robots", default="good-0")
+    parser.add_argument("--rate", type=float, default=50.0)
+    parser.add_argument("--history", type=int, default=8)
+    parser.add_argument("--seconds", type=float, default=0.0)
+    args = parser.parse_args(argv)
+    with open_session(ZenohConfig(mode="peer", connect=(args.endpoint,))) as session:
+        keys = KeySpace()
+        wait_for_server(session, keys, history=args.history)
+        streams = [
+            RequestStream(session, keys, robot, rate_hz=args.rate, history=args.history)
+            for robot in args.robots.split(",")
+        ]
+        for i, stream in enumerate(streams):
+            stream.start()
+            time.sleep(1.0 / args.rate / len(streams) * (i > 0))  # spread them over a period
+        print("started", flush=True)
+        if args.seconds > 0:
+            time.sleep(args.seconds)
+        else:
+            sys.stdin.read()
+        stats = [stream.stop().as_dict() for stream in streams]
+    print(json.dumps(stats), flush=True)
+    return 0
+
+
+class StreamProcess:
+    """`RequestStream`s in a child process, so neither the fuzzer's nor an in-process server's
+    Python work can starve them (one GIL per process): they measure what separate robots see."""
+
+    def __init__(
+        self, endpoint: str, robots: str = "good-0", rate_hz: float = 50.0, history: int = 8
+    ) -> None:
+        self.args = [
+            "--endpoint", endpoint, "--robots", robots, "--rate", str(rate_hz),
+            "--history", str(history),
+        ]  # fmt: skip
+        self.proc: Any = None
+
+    def start(self, timeout: float = 60.0) -> StreamProcess:
+        import subprocess
+        import sys
+
+        repo = Path(__file__).resolve().parents[2]
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "tests.reliability.support", *self.args],
+            cwd=repo,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        deadline = time.monotonic() + timeout
+        line = self.proc.stdout.readline()  # "started" once a server has answered
+        if line.strip() != "started" or time.monotonic() > deadline:
+            self.proc.kill()
+            raise RuntimeError(f"stream process did not start: {line!r}")
+        return self
+
+    def stop(self, timeout: float = 30.0) -> list[dict[str, Any]]:
+        out, _ = self.proc.communicate("", timeout=timeout)
+        return json.loads(out.strip().splitlines()[-1])
+
+
+def metric_value(metrics_text: str, name: str, **labels: str) -> float:
+    """One sample from a Prometheus exposition (0 when absent)."""
+    want = ",".join(f'{k}="{v}"' for k, v in sorted(labels.items()))
+    for line in metrics_text.splitlines():
+        if line.startswith("#"):
+            continue
+        head, _, value = line.rpartition(" ")
+        metric, _, rest = head.partition("{")
+        if metric == name and rest.rstrip("}") == want:
+            return float(value)
+    return 0.0
+
+
+# Results sink ----------------------------------------------------------------------------------
+
+
+class Report:
+    """Numbers the suite gathers for the README table; written as JSON at the end of the session."""
+
+    def __init__(self) -> None:
+        self.sections: dict[str, dict[str, Any]] = {}
+        self._lock = threading.Lock()
+
+    def add(self, section: str, **values: Any) -> None:
+        with self._lock:
+            self.sections.setdefault(section, {}).update(values)
+
+    def count(self, section: str, key: str, n: int = 1) -> None:
+        with self._lock:
+            bucket = self.sections.setdefault(section, {})
+            bucket[key] = bucket.get(key, 0) + n
+
+    def write(self) -> Path | None:
+        if not self.sections:
+            return None
+        path = Path(os.environ.get(REPORT_ENV, DEFAULT_REPORT))
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(self.sections, indent=2, sort_keys=True, default=str))
+        except OSError:
+            return None
+        return path
+
+
+if __name__ == "__main__":
+    raise SystemExit(_streams_main())
