@@ -61,5 +61,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--video", default="", help="write an mp4 of the first trial")
     e.add_argument("--plots", default="", help="directory for contact-map and velocity plots")
     e.add_argument("--seed", type=int, default=0)
+    e.add_argument(
+        "--via",
+        choices=("inprocess", "zenoh"),
+        default="inprocess",
+        help="zenoh: run checkpoint:PATH through a real server process and the Zenoh client",
+    )
     e.add_argument("--duration", type=float, default=20.0, help="s, longest trial")
     e.set_defaults(func=_eval)

@@ -6,11 +6,14 @@ diffuseloco eval --policy expert:trot --suite paper --trials 5 --json out.json
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 from pathlib import Path
 
 import numpy as np
+
+from sim.evaluation.policies import Policy
 
 logger = logging.getLogger(__name__)
 
@@ -34,7 +37,7 @@ def _finite(x: float) -> float | None:
 
 
 def evaluate(
-    policy_spec: str,
+    policy_spec: str | Policy,
     goals,
     trials: int,
     seed: int = 0,
@@ -54,7 +57,7 @@ def evaluate(
     from sim.evaluation.suites import trial_dynamics
 
     env = Go1Env(EnvConfig())
-    policy = resolve_policy(policy_spec)
+    policy = resolve_policy(policy_spec) if isinstance(policy_spec, str) else policy_spec
     results = []
     for gi, sg in enumerate(goals):
         goal = np.array(sg.goal)
@@ -149,6 +152,17 @@ def markdown_table(policy: str, results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _served_info(policy) -> dict:
+    """Which checkpoints answered, and the round trips, of a policy served over Zenoh."""
+    rtt = np.asarray(getattr(policy, "round_trip_ms", []) or [np.nan])
+    return {
+        "checkpoint_ids": sorted(getattr(policy, "checkpoint_ids", [])),
+        "round_trip_ms_p50": float(np.nanmedian(rtt)),
+        "round_trip_ms_p99": float(np.nanpercentile(rtt, 99)),
+        "requests": int(rtt.size),
+    }
+
+
 def run_eval(args: argparse.Namespace) -> int:
     if args.video:
         from sim.evaluation.video import prepare_gl
@@ -157,20 +171,28 @@ def run_eval(args: argparse.Namespace) -> int:
     from sim.evaluation.video import VideoUnavailable
 
     goals = _goals(args)
+    via = getattr(args, "via", "inprocess")
+    served = contextlib.nullcontext(args.policy)
+    if via == "zenoh":
+        from sim.evaluation.policies import served_policy
+
+        served = served_policy(args.policy)
     try:
-        results = evaluate(
-            args.policy,
-            goals,
-            args.trials,
-            seed=args.seed,
-            duration=args.duration,
-            nominal=args.nominal,
-            friction=args.friction,
-            payload=args.payload,
-            push=args.push,
-            plots=args.plots,
-            video=args.video,
-        )
+        with served as policy:
+            results = evaluate(
+                policy,
+                goals,
+                args.trials,
+                seed=args.seed,
+                duration=args.duration,
+                nominal=args.nominal,
+                friction=args.friction,
+                payload=args.payload,
+                push=args.push,
+                plots=args.plots,
+                video=args.video,
+            )
+            served_info = _served_info(policy) if via == "zenoh" else None
     except VideoUnavailable as exc:
         print(f"error: --video: {exc}")
         return 2
@@ -179,9 +201,12 @@ def run_eval(args: argparse.Namespace) -> int:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         payload = {
             "policy": args.policy,
+            "via": via,
             "suite": "custom" if args.goal else args.suite,
             "seed": args.seed,
             "results": results,
         }
+        if served_info:
+            payload["served"] = served_info
         Path(args.json).write_text(json.dumps(payload, indent=2))
     return 0

@@ -47,14 +47,44 @@ def registered_prefixes() -> tuple[str, ...]:
     return tuple(sorted(_RESOLVERS))
 
 
+ENTRY_POINT_GROUP = "diffuseloco.policies"  # PREFIX = "module:resolver" in a package's metadata
+SERVED_ENTRY_POINT_GROUP = "diffuseloco.served_policies"  # PREFIX = "module:context manager"
+
+
+def _entry_point(group: str, prefix: str):
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=group):
+        if ep.name == prefix:
+            return ep.load()
+    return None
+
+
 def resolve_policy(spec: str) -> Policy:
-    """`expert:trot` -> a fresh trot expert; other prefixes through their registered resolvers."""
+    """`expert:trot` -> a fresh trot expert; other prefixes through their registered resolvers or
+    a `diffuseloco.policies` entry point (how packages sim cannot import contribute policies)."""
     prefix, sep, rest = spec.partition(":")
+    if sep and prefix not in _RESOLVERS:
+        found = _entry_point(ENTRY_POINT_GROUP, prefix)
+        if found is not None:
+            register_policy_resolver(prefix, found)
     if not sep or prefix not in _RESOLVERS:
         raise ValueError(
             f"`policy` must be PREFIX:VALUE with PREFIX in {list(registered_prefixes())}. Got {spec!r}."
         )
     return _RESOLVERS[prefix](rest)
+
+
+def served_policy(spec: str):
+    """`checkpoint:PATH` served by a real server: a context manager yielding a SequencePolicy that
+    queries it (the `diffuseloco.served_policies` entry point, e.g. robot_client's Zenoh client)."""
+    prefix, sep, rest = spec.partition(":")
+    factory = _entry_point(SERVED_ENTRY_POINT_GROUP, prefix) if sep else None
+    if factory is None:
+        raise ValueError(
+            f"`--via zenoh` needs a served policy spec such as checkpoint:PATH. Got {spec!r}."
+        )
+    return factory(rest)
 
 
 def is_expert(policy: Policy) -> bool:

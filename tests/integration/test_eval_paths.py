@@ -1,0 +1,29 @@
+"""The in-process and the served (Zenoh) evaluation paths run the same harness and see the same noise."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from diffuseloco_cli.main import main
+from trainer.export import export_random_checkpoint
+
+
+def _eval(tmp_path, ckpt, via: str) -> dict:
+    out = tmp_path / f"{via}.json"
+    argv = ["eval", "--policy", f"checkpoint:{ckpt}", "--goal", "0.3,0,0.27", "--trials", "1"]
+    argv += ["--duration", "1.0", "--via", via, "--json", str(out)]
+    assert main(argv) == 0
+    return json.loads(out.read_text())
+
+
+def test_served_and_in_process_trajectories_are_identical(tmp_path) -> None:
+    ckpt = export_random_checkpoint(tmp_path / "tiny.onnx", config="tiny")
+    local = _eval(tmp_path, ckpt, "inprocess")
+    served = _eval(tmp_path, ckpt, "zenoh")
+    a, b = local["results"][0]["per_trial"][0], served["results"][0]["per_trial"][0]
+    assert a["fell"] == b["fell"]
+    np.testing.assert_allclose(a["distance_m"], b["distance_m"], rtol=1e-6)
+    assert served["via"] == "zenoh" and served["served"]["requests"] > 10
+    assert len(served["served"]["checkpoint_ids"]) == 1
