@@ -1,7 +1,7 @@
 """`diffuseloco train` and `diffuseloco export`; torch is imported only inside the commands.
 
 diffuseloco train --data data/smoke.zarr --config small --out runs/small --samples 200000
-diffuseloco export runs/small --out checkpoints/small.onnx [--sampler ddim --steps 5]
+diffuseloco export runs/small --out checkpoints/small.onnx [--sampler ddim --steps 5] [--graph traced]
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def _export(args: argparse.Namespace) -> int:
     from trainer.export import export_run
 
     out = Path(args.out) if args.out else Path("checkpoints") / f"{Path(args.run_dir).name}.onnx"
-    path = export_run(args.run_dir, out, sampler=args.sampler, steps=args.steps)
+    path = export_run(args.run_dir, out, sampler=args.sampler, steps=args.steps, graph=args.graph)
     print(f"wrote {path}")
     return 0
 
@@ -116,4 +116,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--out", default=None, help="output .onnx (default checkpoints/RUN.onnx)")
     e.add_argument("--sampler", choices=("ddpm", "ddim"), default=None)
     e.add_argument("--steps", type=int, default=None, help="sampling steps (DDIM)")
+    e.add_argument(
+        "--graph",
+        choices=("fused", "traced"),
+        default="fused",
+        help="fused: few fused ORT nodes per step (default); traced: torch.onnx.export of the loop",
+    )
     e.set_defaults(func=_export)

@@ -3,12 +3,17 @@
 Run:
     diffuseloco export runs/NAME --out checkpoints/NAME.onnx [--sampler ddpm|ddim --steps S]
 
-The graph is a trace of `DiffusionPolicy.sample`: input normalization, the I/O and goal encoders
-and the memory-side cross-attention K/V once per call, all S denoising steps unrolled (timestep
-tokens constant-folded), un-normalization of the output. Inputs/outputs follow
-`protocol.spaces.ONNX_INPUTS/ONNX_OUTPUTS` with a dynamic batch axis; metadata is JSON under
-`metadata_props[ONNX_METADATA_KEY]`. Uses the legacy TorchScript exporter (`dynamo=False`): the
-dynamo exporter is slow on unrolled graphs and writes external weights (FACTS.md).
+The graph computes `DiffusionPolicy.sample`: input normalization, the I/O and goal encoders and
+the memory-side cross-attention K/V once per call, all S denoising steps unrolled, un-normalization
+of the output. Inputs/outputs follow `protocol.spaces.ONNX_INPUTS/ONNX_OUTPUTS` with a dynamic batch
+axis; metadata is JSON under `metadata_props[ONNX_METADATA_KEY]` (its `inference_graph` says which
+form was written).
+
+Two forms (`graph=`): "fused" (the default, `trainer.onnx_optimize`: the same function written
+with few, fused ONNX Runtime nodes per step and every input-independent term precomputed; checked
+against `policy.sample` before it is written) and "traced" (`torch.onnx.export` of the loop with
+the legacy TorchScript exporter, `dynamo=False`: the dynamo exporter is slow on unrolled graphs and
+writes external weights, FACTS.md). Networks the fused builder does not cover export traced.
 """
 
 from __future__ import annotations
@@ -41,6 +46,8 @@ logger = logging.getLogger(__name__)
 
 FORMAT_VERSION = 1
 OPSET = 17
+GRAPH_FORMS: tuple[str, ...] = ("fused", "traced")
+FUSED_PARITY_ATOL = 1e-4  # the fused graph must match `policy.sample` this closely (raw units)
 
 # Used when a run's dataset carried no such attribute, and for random test checkpoints.
 DEFAULT_GOAL_RANGES: dict[str, list[float]] = {
@@ -140,22 +147,44 @@ def build_metadata(
     return meta
 
 
-def export_policy(
-    policy: DiffusionPolicy,
-    out_path: str | Path,
-    *,
-    config: ExperimentConfig,
-    dataset_info: dict[str, Any] | None = None,
-    sampler: str | None = None,
-    steps: int | None = None,
-    name: str | None = None,
-) -> Path:
-    """Trace `policy.sample` into `out_path` (single file, opset 17) with its metadata."""
+def _parity_feeds(policy: DiffusionPolicy, steps: int, batch: int, seed: int) -> dict:
+    """Raw inputs spread over the normalizers' ranges (plus a margin) for the parity check."""
+    gen = torch.Generator().manual_seed(seed)
+    mc, n = policy.config, policy.normalizer
+
+    def raw(norm, *shape: int) -> torch.Tensor:  # uniform on [-1.2, 1.2] in normalized units
+        u = torch.rand(*shape, generator=gen) * 2.4 - 1.2
+        return (u - norm.offset) / norm.scale
+
+    return {
+        "state_history": raw(n.state, batch, mc.history, mc.state_dim),
+        "action_history": raw(n.action, batch, mc.history, mc.action_dim),
+        "goal_history": raw(n.goal, batch, mc.history, mc.goal_dim),
+        "noise": torch.randn(batch, steps, mc.horizon, mc.action_dim, generator=gen),
+    }
+
+
+def check_parity(model_bytes: bytes, policy: DiffusionPolicy, sampler: str, steps: int) -> float:
+    """Max |ONNX - policy.sample| over a few random batches (sizes 1 and 3), in raw units."""
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = opts.inter_op_num_threads = 1
+    opts.log_severity_level = 3
+    sess = ort.InferenceSession(model_bytes, opts, providers=["CPUExecutionProvider"])
+    worst = 0.0
+    for seed, batch in enumerate((1, 3, 1)):
+        feed = _parity_feeds(policy, steps, batch, seed)
+        with torch.no_grad():
+            ref = policy.sample(*(feed[k] for k in ONNX_INPUTS), sampler=sampler, steps=steps)
+        (out,) = sess.run(None, {k: v.numpy() for k, v in feed.items()})
+        worst = max(worst, float((torch.from_numpy(out) - ref).abs().max()))
+    return worst
+
+
+def _traced_model(policy: DiffusionPolicy, sampler: str, steps: int):
     import onnx
 
-    out_path = Path(out_path)
-    sampler, steps = resolve_sampler(policy, sampler, steps)
-    policy = policy.cpu().eval()
     graph = ExportGraph(policy, sampler, steps).eval()
     mc = policy.config
     b = 2  # any batch; the axis is dynamic
@@ -187,19 +216,68 @@ def export_policy(
             )
     finally:
         torch.backends.mha.set_fastpath_enabled(fastpath)
-    model = onnx.load_from_string(buf.getvalue())
+    return onnx.load_from_string(buf.getvalue())
+
+
+def export_policy(
+    policy: DiffusionPolicy,
+    out_path: str | Path,
+    *,
+    config: ExperimentConfig,
+    dataset_info: dict[str, Any] | None = None,
+    sampler: str | None = None,
+    steps: int | None = None,
+    name: str | None = None,
+    graph: str = "fused",
+) -> Path:
+    """Write `policy.sample` to `out_path` (single file, opset 17) with its metadata.
+
+    `graph`: "fused" (default; falls back to "traced" for a network it does not cover) or
+    "traced". A fused graph that differs from `policy.sample` by more than FUSED_PARITY_ATOL
+    raises RuntimeError (nothing is written).
+    """
+    import onnx
+
+    from trainer import onnx_optimize
+
+    if graph not in GRAPH_FORMS:
+        raise ValueError(f"`graph` must be one of {GRAPH_FORMS}. Got {graph!r}.")
+    out_path = Path(out_path)
+    sampler, steps = resolve_sampler(policy, sampler, steps)
+    policy = policy.cpu().eval()
+    if graph == "fused" and not onnx_optimize.supports(policy):
+        logger.warning("the fused graph does not cover this network; exporting the traced graph")
+        graph = "traced"
+    extra: dict[str, Any] = {"inference_graph": graph}
+    if graph == "fused":
+        model = onnx_optimize.build_fused_model(policy, sampler, steps, opset=OPSET)
+        diff = check_parity(model.SerializeToString(), policy, sampler, steps)
+        if not diff <= FUSED_PARITY_ATOL:
+            raise RuntimeError(
+                f"fused graph differs from policy.sample by {diff:.2e} > {FUSED_PARITY_ATOL}"
+            )
+        extra["fused_parity_max_abs"] = diff
+    else:
+        model = _traced_model(policy, sampler, steps)
     meta = build_metadata(policy, config, dataset_info or {}, sampler, steps, name or out_path.stem)
+    meta.update(extra)
     entry = model.metadata_props.add()
     entry.key, entry.value = ONNX_METADATA_KEY, json.dumps(meta, sort_keys=True)
     model.producer_name = "diffuseloco.trainer"
     onnx.checker.check_model(model)
     atomic_write_bytes(out_path, model.SerializeToString())
-    logger.info("exported %s (%s, %d steps) to %s", config.name, sampler, steps, out_path)
+    logger.info(
+        "exported %s (%s, %d steps, %s graph) to %s", config.name, sampler, steps, graph, out_path
+    )
     return out_path
 
 
 def export_run(
-    run_dir: str | Path, out_path: str | Path, sampler: str | None = None, steps: int | None = None
+    run_dir: str | Path,
+    out_path: str | Path,
+    sampler: str | None = None,
+    steps: int | None = None,
+    graph: str = "fused",
 ) -> Path:
     """Export the EMA weights of a training run."""
     run = load_run(run_dir)
@@ -211,6 +289,7 @@ def export_run(
         sampler=sampler,
         steps=steps,
         name=Path(out_path).stem,
+        graph=graph,
     )
 
 
@@ -241,6 +320,7 @@ def export_random_checkpoint(
     sampler: str | None = None,
     steps: int | None = None,
     seed: int = 0,
+    graph: str = "fused",
 ) -> Path:
     """Write a valid, untrained .onnx checkpoint (for server/robot tests; ~1 s for `tiny`)."""
     cfg = get_config(config)
@@ -254,6 +334,7 @@ def export_random_checkpoint(
         sampler=sampler,
         steps=steps,
         name=Path(path).stem,
+        graph=graph,
     )
 
 

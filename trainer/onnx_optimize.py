@@ -38,7 +38,7 @@ from trainer.scheduler import sampling_timesteps
 
 MS_DOMAIN = "com.microsoft"
 LN_EPS = 1e-5  # nn.LayerNorm's default, used by every norm of the network
-ATTENTION_KINDS = ("matmul", "contrib")
+ATTENTION_KINDS = ("matmul", "contrib", "elementwise")
 NORM_KINDS = ("add", "skip")
 
 
@@ -46,13 +46,14 @@ NORM_KINDS = ("add", "skip")
 class FusionOptions:
     """Which kernels the fused graph uses (all exact; the defaults measured fastest on one core).
 
-    self_attention / cross_attention: "matmul" (batched MatMul + Softmax) or "contrib"
-    (com.microsoft `Attention` / `MultiHeadAttention`); norm: "add" (`Add` + `LayerNormalization`)
+    self_attention / cross_attention: "matmul" (batched MatMul + Softmax over (B, H, ·, ·)),
+    "contrib" (com.microsoft `Attention` / `MultiHeadAttention`, fastest at batch 1) or
+    "elementwise" (broadcast Mul + ReduceSum: no per-(robot, head) GEMM calls, for big batches); norm: "add" (`Add` + `LayerNormalization`)
     or "skip" (`SkipLayerNormalization` + `BiasGelu`).
     """
 
-    self_attention: str = "matmul"
-    cross_attention: str = "matmul"
+    self_attention: str = "contrib"
+    cross_attention: str = "contrib"
     norm: str = "add"
 
     def __post_init__(self) -> None:
@@ -86,6 +87,7 @@ class _Builder:
         self.nodes: list[Any] = []
         self.inits: list[Any] = []
         self._count = 0
+        self._kv_len: dict[str, int] = {}  # key tensor -> its number of keys (elementwise path)
 
     # --- primitives ---------------------------------------------------------------------
     def const(self, name: str, value: Any) -> str:
@@ -156,6 +158,32 @@ class _Builder:
             s = self.op("Add", [s, mask])
         return self.op("MatMul", [self.op("Softmax", [s], axis=-1), v])
 
+    def attend_elementwise(self, q: str, kvs: list[tuple[str, str]], mask: str | None) -> str:
+        """Attention as broadcast products: q (B, n, H, 1, dh), each (k, v) (B|1, 1, H, S, dh);
+        the key groups share one softmax. Returns (B, n, H, dh)."""
+        axes = self.const("axes", [-1])
+        scores = [self.op("ReduceSum", [self.op("Mul", [q, k]), axes], keepdims=0) for k, _ in kvs]
+        s = scores[0] if len(scores) == 1 else self.op("Concat", scores, axis=-1)  # (B, n, H, S)
+        if mask is not None:
+            s = self.op("Add", [s, mask])
+        p = self.op("Unsqueeze", [self.op("Softmax", [s], axis=-1), axes])  # (B, n, H, S, 1)
+        if len(kvs) > 1:
+            sizes = self.const("split", [self.kv_len(k) for k, _ in kvs])
+            p = self.op("Split", [p, sizes], n_out=len(kvs), axis=3)
+        p = p if isinstance(p, list) else [p]
+        outs = [
+            self.op("ReduceSum", [self.op("Mul", [pi, v]), self.const("axes", [3])], keepdims=0)
+            for pi, (_, v) in zip(p, kvs, strict=True)
+        ]
+        return outs[0] if len(outs) == 1 else self.op("Add", outs)
+
+    def kv_len(self, name: str) -> int:
+        return self._kv_len[name]
+
+    def from_rows(self, x: str) -> str:
+        """(B, n, H, dh) -> (B·n, d)."""
+        return self.op("Reshape", [x, self.const("shape", [-1, self.d])])
+
     def to_3d(self, x2d: str) -> str:
         return self.op("Reshape", [x2d, self.const("shape", [-1, self.n, self.d])])
 
@@ -194,7 +222,13 @@ class _Builder:
         return _np(torch.stack(out))
 
     def memory_kv(self, memory: str, time_kv: np.ndarray, batch: str) -> list[list[tuple]]:
-        """[step][layer] -> (K, V), each (B, H, 1+2h, dh), from one projection and one Split."""
+        """[step][layer] -> (k_t, v_t, K_c, V_c): the step's timestep-token key/value and the
+        layer's memory key/value (B, H, 2h, dh), projected once per call by one MatMul.
+
+        For `contrib` cross-attention k_t, v_t are (B, 1, d) (one Expand + one Split for all
+        steps; `MultiHeadAttention` appends them to K_c, V_c as its `past_key`/`past_value`);
+        for `matmul` they are constants (1, H, 1, dh) broadcast over the batch.
+        """
         steps, n_layers, _, heads, _, dh = time_kv.shape
         layers = self.net.layers
         w = np.concatenate([_np(la.cross_attn.kv_proj.weight).T for la in layers], axis=1)
@@ -202,18 +236,38 @@ class _Builder:
         kv = self.op("MatMul", [memory, self.const("mem_kv_w", w)])
         kv = self.op("Add", [kv, self.const("mem_kv_b", b)])  # (B, 2h, L·2·d)
         mem = 2 * self.net.cfg.history
-        kv = self.op("Reshape", [kv, self.const("shape", [-1, mem, n_layers, 2, heads, dh])])
-        kv = self.op("Transpose", [kv], perm=[0, 2, 3, 4, 1, 5])  # (B, L, 2, H, 2h, dh)
-        kv = self.op("Unsqueeze", [kv, self.const("axes", [1])])
-        dims = [steps, n_layers, 2, heads]
-        kv = self.op("Expand", [kv, self.op("Concat", [batch, self.const("d", [*dims, mem, dh])], axis=0)])
-        t_shape = self.op("Concat", [batch, self.const("d", [*dims, 1, dh])], axis=0)
-        tkv = self.op("Expand", [self.const("time_kv", time_kv[None]), t_shape])
-        full = self.op("Concat", [tkv, kv], axis=5)  # (B, S, L, 2, H, 1+2h, dh)
-        full = self.op("Reshape", [full, self.const("shape", [0, steps * n_layers * 2 * heads, 1 + mem, dh])])
-        count = steps * n_layers * 2
-        parts = self.op("Split", [full], n_out=count, axis=1) if count > 1 else [full]
-        return [[(parts[(j * n_layers + i) * 2], parts[(j * n_layers + i) * 2 + 1]) for i in range(n_layers)] for j in range(steps)]
+        kv = self.op("Reshape", [kv, self.const("shape", [-1, mem, n_layers * 2 * heads, dh])])
+        kv = self.op("Transpose", [kv], perm=[0, 2, 1, 3])  # (B, L·2·H, 2h, dh)
+        cond = self.op("Split", [kv], n_out=n_layers * 2, axis=1)  # (B, H, 2h, dh) each
+        if self.opt.cross_attention == "elementwise":
+            shape = self.const("shape", [-1, 1, heads, mem, dh])
+            cond = [self.op("Reshape", [c, shape]) for c in cond]  # (B, 1, H, 2h, dh)
+            for c in cond:
+                self._kv_len[c] = mem
+        if self.opt.cross_attention == "contrib":
+            flat = time_kv[:, :, :, :, 0, :].reshape(1, steps * n_layers * 2, heads * dh)
+            count = self.const("d", [steps * n_layers * 2, heads * dh])
+            shape = self.op("Concat", [batch, count], axis=0)
+            tok = self.op("Expand", [self.const("time_kv", flat), shape])  # (B, S·L·2, d)
+            parts = self.op("Split", [tok], n_out=steps * n_layers * 2, axis=1)  # (B, 1, d)
+            time_parts = [parts[i] for i in range(steps * n_layers * 2)]
+        else:
+            lead = (None,) if self.opt.cross_attention == "matmul" else (None, None)
+            time_parts = [
+                self.const("time_kv", time_kv[j, i, kv_][lead])  # (1, [1,] H, 1, dh)
+                for j in range(steps)
+                for i in range(n_layers)
+                for kv_ in range(2)
+            ]
+            for t in time_parts:
+                self._kv_len[t] = 1
+        return [
+            [
+                (*time_parts[(j * n_layers + i) * 2 : (j * n_layers + i) * 2 + 2], cond[2 * i], cond[2 * i + 1])
+                for i in range(n_layers)
+            ]
+            for j in range(steps)
+        ]
 
     def self_attention(self, ln: str, layer) -> str:
         sa = layer.self_attn
@@ -230,19 +284,44 @@ class _Builder:
             return self.op("Reshape", [att, self.const("shape", [-1, self.d])])
         w[:, : self.d] *= self.scale
         b[: self.d] *= self.scale
+        mask = self.const("causal", _np(self.net.self_mask))  # (n, n) additive
+        if self.opt.self_attention == "elementwise":
+            shape = [-1, self.n, 3, self.heads, self.dh]
+            qkv = self.op("Reshape", [self.gemm(ln, w, b, "qkv"), self.const("shape", shape)])
+            q, k, v = self.op("Split", [qkv], n_out=3, axis=2)  # (B, n, 1, H, dh)
+            q = self.op("Reshape", [q, self.const("shape", [-1, self.n, self.heads, 1, self.dh])])
+            k, v = (self.op("Transpose", [t], perm=[0, 2, 3, 1, 4]) for t in (k, v))  # (B,1,H,n,dh)
+            mask = self.const("causal", _np(self.net.self_mask)[:, None, :])  # (n, 1, n)
+            return self.from_rows(self.attend_elementwise(q, [(k, v)], mask))
         qkv = self.to_heads(self.gemm(ln, w, b, "qkv"), parts=3)  # (B, 3H, n, dh)
         q, k, v = self.op("Split", [qkv], n_out=3, axis=1)
-        mask = self.const("causal", _np(self.net.self_mask))  # (n, n) additive
         return self.from_heads(self.attend(q, k, v, mask))
 
-    def cross_attention(self, ln: str, layer, k: str, v: str) -> str:
+    def cross_attention(self, ln: str, layer, k_t: str, v_t: str, k_c: str, v_c: str) -> str:
+        """Attention over [timestep token, memory] (no mask, so the key order is free)."""
         ca = layer.cross_attn
         if self.opt.cross_attention == "contrib":
             q = self.to_3d(self.linear(ln, ca.q_proj, "ca_q"))
-            att = self.op("MultiHeadAttention", [q, k, v], domain=MS_DOMAIN, num_heads=self.heads)
+            att = self.op(
+                "MultiHeadAttention",
+                [q, k_t, v_t, "", "", "", k_c, v_c],
+                n_out=3,
+                domain=MS_DOMAIN,
+                num_heads=self.heads,
+            )[0]
             return self.op("Reshape", [att, self.const("shape", [-1, self.d])])
-        q = self.to_heads(self.linear(ln, ca.q_proj, "ca_q", scale=self.scale))
-        return self.from_heads(self.attend(q, k, v, None))
+        if self.opt.cross_attention == "elementwise":
+            q = self.linear(ln, ca.q_proj, "ca_q", scale=self.scale)
+            q = self.op("Reshape", [q, self.const("shape", [-1, self.n, self.heads, 1, self.dh])])
+            return self.from_rows(self.attend_elementwise(q, [(k_t, v_t), (k_c, v_c)], None))
+        q = self.to_heads(self.linear(ln, ca.q_proj, "ca_q", scale=self.scale))  # (B, H, n, dh)
+        s_t = self.op("FusedMatMul", [q, k_t], domain=MS_DOMAIN, transB=1)  # (B, H, n, 1)
+        s_c = self.op("FusedMatMul", [q, k_c], domain=MS_DOMAIN, transB=1)  # (B, H, n, 2h)
+        p = self.op("Softmax", [self.op("Concat", [s_t, s_c], axis=-1)], axis=-1)
+        mem = 2 * self.net.cfg.history
+        p_t, p_c = self.op("Split", [p, self.const("split", [1, mem])], n_out=2, axis=-1)
+        out = self.op("Add", [self.op("MatMul", [p_t, v_t]), self.op("MatMul", [p_c, v_c])])
+        return self.from_heads(out)
 
     def ffn(self, ln: str, layer) -> tuple[str, Any]:
         fc1, fc2 = layer.ffn[0], layer.ffn[3]
@@ -326,7 +405,6 @@ def build_fused_model(
     timesteps = sampling_timesteps(policy.schedule, sampler, steps) if diffusion else [0]
     batch = g.op("Slice", [g.op("Shape", ["state_history"]), g.const("i", [0]), g.const("i", [1])])
     kv = g.memory_kv(g.memory(), g.time_kv(timesteps), batch)
-    emb_w = g.const("emb_w", _np(net.action_emb.weight).T)  # (da, d)
     emb_b = _np(net.action_emb.bias) + _np(net.action_pos_emb)[0]  # (n, d)
     head = (_np(net.head.weight).T, _np(net.head.bias))
     shape_2d, shape_3d = g.const("shape", [-1, d]), g.const("shape", [-1, n, da])
@@ -340,7 +418,8 @@ def build_fused_model(
         if sampler == "ddpm":
             noise = g.op("Mul", [noise, g.const("sigma", np.repeat(sigma, n)[None, :, None])])
         noises = g.op("Split", [noise], n_out=steps, axis=1) if steps > 1 else [noise]
-        x, emb_b_c = noises[0], g.const("emb_b", emb_b)  # x_K (B, n, da)
+        x = noises[0]  # x_K (B, n, da)
+        emb_w, emb_b_c = g.const("emb_w", _np(net.action_emb.weight).T), g.const("emb_b", emb_b)
         for j, (x0_eps, x0_scale, x0_coef, x_coef, eps_coef) in enumerate(coefs):
             x_emb = g.op("Reshape", [g.op("Add", [g.op("MatMul", [x, emb_w]), emb_b_c]), shape_2d])
             eps = eps_of(g.denoise(x_emb, kv[j]))

@@ -119,7 +119,7 @@ checkpoint_infos = st.builds(
     checkpoint_id=st.text(max_size=40),
     size_bytes=counts,
     metadata=st.dictionaries(
-        st.text(max_size=10), st.integers() | st.text(max_size=10), max_size=5
+        st.text(max_size=10), st.integers(-(2**63), 2**63 - 1) | st.text(max_size=10), max_size=5
     ),
     active=st.booleans(),
 )

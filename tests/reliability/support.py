@@ -225,11 +225,18 @@ class RequestStream:
             time.sleep(0.02)
         return self.stats()
 
-    def stats(self) -> StreamStats:
+    def stats(self, take_finished: bool = False) -> StreamStats:
+        """Stats over every request so far; `take_finished` counts only the queries that have
+        ended and forgets them (a long soak reads windows without keeping every record)."""
         stats = StreamStats(self.robot_id)
         errors: Counter[str] = Counter()
         with self._lock:
-            records = sorted(self._sent.items())
+            if take_finished:
+                records = sorted((s, r) for s, r in self._sent.items() if r.finished)
+                for seq, _ in records:
+                    del self._sent[seq]
+            else:
+                records = sorted(self._sent.items())
         for seq, rec in records:
             stats.sent += 1
             if not rec.answers:
@@ -279,12 +286,21 @@ def _streams_main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=50.0)
     parser.add_argument("--history", type=int, default=8)
     parser.add_argument("--seconds", type=float, default=0.0)
+    parser.add_argument("--deadline-ms", type=float, default=CONTROL_PERIOD_S * 1e3)
     args = parser.parse_args(argv)
     with open_session(ZenohConfig(mode="peer", connect=(args.endpoint,))) as session:
         keys = KeySpace()
         wait_for_server(session, keys, history=args.history)
         streams = [
-            RequestStream(session, keys, robot, rate_hz=args.rate, history=args.history)
+            RequestStream(
+                session,
+                keys,
+                robot,
+                rate_hz=args.rate,
+                history=args.history,
+                deadline_s=args.deadline_ms / 1e3,
+                query_timeout_s=max(1.0, 2 * args.deadline_ms / 1e3),
+            )
             for robot in args.robots.split(",")
         ]
         for i, stream in enumerate(streams):
@@ -305,11 +321,16 @@ class StreamProcess:
     Python work can starve them (one GIL per process): they measure what separate robots see."""
 
     def __init__(
-        self, endpoint: str, robots: str = "good-0", rate_hz: float = 50.0, history: int = 8
+        self,
+        endpoint: str,
+        robots: str = "good-0",
+        rate_hz: float = 50.0,
+        history: int = 8,
+        deadline_ms: float = CONTROL_PERIOD_S * 1e3,
     ) -> None:
         self.args = [
             "--endpoint", endpoint, "--robots", robots, "--rate", str(rate_hz),
-            "--history", str(history),
+            "--history", str(history), "--deadline-ms", str(deadline_ms),
         ]  # fmt: skip
         self.proc: Any = None
 

@@ -187,12 +187,29 @@ def _client_file(tmp_path: Path, user: str, password: str) -> Path:
     return path
 
 
+ACL_FILES = [
+    pytest.param("router-acl-roles.json5", id="roles"),
+    pytest.param(
+        "router-acl.json5",
+        id="shipped",
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="router-acl.json5 lacks robot egress `declare_queryable` (inference keys) and "
+            "`declare_subscriber` (state/telemetry): the robot gets no replies and the server "
+            "no telemetry (fixed in router-acl-roles.json5)",
+        ),
+    ),
+]
+
+
+@pytest.mark.parametrize("acl_file", ACL_FILES)
 def test_acl_only_the_server_answers_and_sets_goals_with_the_real_parts(
-    tmp_path: Path, ckpt_dir: Path, zenoh_endpoint: str, report: Any
+    acl_file: str, tmp_path: Path, ckpt_dir: Path, zenoh_endpoint: str, report: Any
 ) -> None:
-    """deploy/zenoh/router-acl.json5 with the real server (user `server`, which also hosts the
-    control surface that publishes goals) and a real robot (user `robot`); a third authenticated
-    user with no role (`recorder`) may neither answer inference nor publish goals."""
+    """zenoh's access control with the real server (user `server`, which also hosts the control
+    surface that publishes goals) and a real robot (user `robot`); a third authenticated user
+    (`observer`) may neither answer inference nor publish goals."""
+    from protocol.messages import Telemetry
     from protocol.session import ZenohConfig
     from robot_client.config import RobotClientConfig
     from robot_client.loop import RobotClient
@@ -200,53 +217,62 @@ def test_acl_only_the_server_answers_and_sets_goals_with_the_real_parts(
     from tests.reliability.conftest import settings_for
 
     credentials = tmp_path / "credentials.txt"
-    credentials.write_text("server:srv-pw-1\nrobot:rbt-pw-2\nrecorder:rec-pw-3\n")
-    config = zenoh.Config.from_file(str(REPO / "deploy" / "zenoh" / "router-acl.json5"))
+    credentials.write_text("server:srv-pw-1\nrobot:rbt-pw-2\nobserver:obs-pw-3\n")
+    config = zenoh.Config.from_file(str(REPO / "deploy" / "zenoh" / acl_file))
     config.insert_json5("listen/endpoints", json.dumps([zenoh_endpoint]))
     config.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(str(credentials)))
-    router = zenoh.open(config)
-    try:
-        server_conf = _client_file(tmp_path, "server", "srv-pw-1")
-        settings = settings_for(
-            ckpt_dir,
-            zenoh_endpoint,
-            zenoh_mode="client",
-            zenoh_connect=zenoh_endpoint,
-            zenoh_config=str(server_conf),
-        )
-        rogue_conf = ZenohConfig(
-            mode="client",
-            connect=(zenoh_endpoint,),
-            config_file=str(_client_file(tmp_path, "recorder", "rec-pw-3")),
-        )
-        robot_conf = ZenohConfig(
-            mode="client",
-            connect=(zenoh_endpoint,),
-            config_file=str(_client_file(tmp_path, "robot", "rbt-pw-2")),
-        )
-        forged: list[str] = []
-        with start_server(settings) as live, zenoh.open(rogue_conf.to_zenoh()) as rogue:
-            rogue_q = rogue.declare_queryable(
-                KEYS.infer_all(), lambda q: forged.append(str(q.key_expr)), complete=True
-            )
-            client = RobotClient(
-                RobotClientConfig(robot_id="go1", zenoh=robot_conf, lockstep=True, startup_wait=10)
-            )
-            with client:
+
+    def client_conf(user: str, password: str) -> ZenohConfig:
+        path = _client_file(tmp_path, user, password)
+        return ZenohConfig(mode="client", connect=(zenoh_endpoint,), config_file=str(path))
+
+    settings = settings_for(
+        ckpt_dir,
+        zenoh_endpoint,
+        zenoh_mode="client",
+        zenoh_connect=zenoh_endpoint,
+        zenoh_config=client_conf("server", "srv-pw-1").config_file,
+    )
+    forged: list[str] = []
+    watched: list[bytes] = []
+    with zenoh.open(config), start_server(settings) as live:
+        with zenoh.open(client_conf("observer", "obs-pw-3").to_zenoh()) as rogue:
+            declared = [
+                rogue.declare_queryable(
+                    KEYS.infer_all(), lambda q: forged.append(str(q.key_expr)), complete=True
+                ),
+                rogue.declare_subscriber(
+                    KEYS.telemetry_all(), lambda s: watched.append(s.payload.to_bytes())
+                ),
+            ]
+            robot = RobotClientConfig(
+                robot_id="go1", zenoh=client_conf("robot", "rbt-pw-2"), lockstep=True,
+                startup_wait=10.0, reply_timeout=2.0,
+            )  # fmt: skip
+            with RobotClient(robot) as client:
                 deadline = time.monotonic() + 10
                 while client.transport.goals.get() is None and time.monotonic() < deadline:
                     rogue.put(KEYS.goal("go1"), b"forged goal")  # denied by the router
                     httpx.put(f"{live.http_url}/robots/go1/goal", json=GOAL, headers=auth())
                     time.sleep(0.2)
+                for _ in range(5):
+                    rogue.put(KEYS.goal("go1"), b"forged goal")
                 summary = client.run(ticks=30)
                 goal = client.transport.goals.get()
-            rogue_q.undeclare()
-    finally:
-        router.close()
+                rejected = client.transport.goals.rejected
+            for entity in declared:
+                entity.undeclare()
+        active = live.context.registry.active.checkpoint_id
+        telemetry_seen = live.context.metrics.telemetry._value.get()
     assert goal is not None and goal.vx == pytest.approx(0.3), "the server's goal never arrived"
-    assert client.transport.goals.rejected == 0, "a forged goal reached the robot"
-    assert not forged, f"a role-less user was sent inference queries: {forged[:3]}"
+    assert rejected == 0, "a forged goal reached the robot"
+    assert not forged, f"a user without the server role got inference queries: {forged[:3]}"
     policy = sum(r.mode == "policy" for r in summary.records)
     assert policy >= 25, json.dumps(summary.as_dict())
-    assert summary.checkpoint_ids == [live.context.registry.active.checkpoint_id]
-    report.add("zenoh_acl", robot_policy_ticks=policy, forged_queries=len(forged))
+    assert summary.checkpoint_ids == [active]
+    assert telemetry_seen > 0, "the server never received the robot's telemetry"
+    if acl_file == "router-acl-roles.json5":  # the observer role may watch
+        from protocol.codec import decode
+
+        assert watched and decode(watched[-1], Telemetry).robot_id == "go1"
+    report.add(f"zenoh_acl_{acl_file}", robot_policy_ticks=policy, forged_queries=len(forged))

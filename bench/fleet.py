@@ -1,0 +1,360 @@
+"""Robots served at 50 Hz by ONE server process over Zenoh on loopback, as a function of fleet size.
+
+    .venv/bin/python bench/fleet.py --json bench/results/fleet.json
+    .venv/bin/python bench/fleet.py --fleet 1,4 --duration 2 --configs batch32   # quick
+
+The server is `diffuseloco serve --insecure-local` in its own process (its GIL is its own) on the
+shipped checkpoint (`--checkpoint`, default checkpoints/go1_walk.onnx, else the shipped run
+exported to a temporary file with the current exporter). A client process simulates N robots:
+one scheduler thread sends each robot's `InferenceRequest` (h=8 histories, ~1.5 KB) every 20 ms
+(phases staggered evenly) with a 20 ms deadline, as a non-blocking `session.get`; replies land
+in Zenoh callbacks. Per request: the round trip (send -> reply), and a deadline miss when no
+valid reply arrived within 20 ms (late, error reply such as OVERLOADED / DEADLINE_EXPIRED, or
+none). Server configurations: batching on (max_batch 32 and 64, max_wait 1 ms) and off
+(max_batch 1); one inference worker unless the configuration says otherwise. Both processes share
+this machine's cores, so the client's own load counts against the server (reported as client_cpu).
+
+Headline: the largest fleet whose p99 round trip is below 20 ms with under 1 % deadline misses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench._common import (  # noqa: E402
+    finish_machine_info,
+    machine_info,
+    markdown_table,
+    write_json,
+)
+
+import numpy as np  # noqa: E402
+
+logger = logging.getLogger("bench.fleet")
+RATE_HZ = 50.0
+DEADLINE_S = 0.020
+QUERY_TIMEOUT_S = 0.25  # late replies still arrive (and count as misses) up to this
+CONFIGS: dict[str, dict[str, float]] = {
+    "batch32": {"max_batch": 32, "max_wait_ms": 1.0, "workers": 1},
+    "batch64": {"max_batch": 64, "max_wait_ms": 1.0, "workers": 1},
+    "batch32-2workers": {"max_batch": 32, "max_wait_ms": 1.0, "workers": 2},
+    "no-batching": {"max_batch": 1, "max_wait_ms": 0.0, "workers": 1},
+}
+PREFIX = "benchfleet"
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def shipped_checkpoint(path: str | None, workdir: Path) -> Path:
+    if path:
+        return Path(path)
+    default = Path("checkpoints/go1_walk.onnx")
+    if default.is_file():
+        return default
+    from trainer.export import export_run
+
+    for run in ("runs/go1_walk", "runs/smoke-small"):
+        if (Path(run) / "last.pt").is_file():
+            return export_run(run, workdir / "go1_walk.onnx")
+    raise FileNotFoundError("no checkpoint: pass --checkpoint")
+
+
+@dataclass
+class Server:
+    proc: subprocess.Popen
+    endpoint: str
+
+
+def start_server(checkpoint: Path, config: dict[str, float], workdir: Path) -> Server:
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    exe = Path(sys.executable).with_name("diffuseloco")
+    cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "diffuseloco_cli.main"]
+    cmd += [
+        "serve",
+        "--insecure-local",
+        "--checkpoint",
+        str(checkpoint.resolve()),
+        "--checkpoint-dir",
+        str(workdir / "ckpts"),
+        "--http-port",
+        "0",
+        "--zenoh-listen",
+        endpoint,
+        "--zenoh-prefix",
+        PREFIX,
+        "--max-batch",
+        str(int(config["max_batch"])),
+        "--max-wait-ms",
+        str(config["max_wait_ms"]),
+        "--workers",
+        str(int(config["workers"])),
+        "--queue-size",
+        "512",
+    ]
+    log = open(workdir / "server.log", "ab")  # noqa: SIM115 (closed with the process)
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+    return Server(proc, endpoint)
+
+
+def stop_server(server: Server) -> None:
+    server.proc.terminate()
+    try:
+        server.proc.wait(10)
+    except subprocess.TimeoutExpired:
+        server.proc.kill()
+        server.proc.wait(5)
+
+
+def make_requests(robots: int, history: int, seed: int = 0) -> list[tuple]:
+    """Per robot: fixed (states, actions, goals) arrays; only seq/tick/times change per send."""
+    rng = np.random.default_rng(seed)
+    home = np.tile([0.0, 0.9, -1.8], 4).astype(np.float32)
+    out = []
+    for _ in range(robots):
+        states = rng.normal(0, 0.1, (history, 30)).astype(np.float32)
+        states[:, :12] += home
+        states[:, 26] = -1.0  # projected gravity z of a level base
+        actions = (home + rng.normal(0, 0.05, (history, 12))).astype(np.float32)
+        goals = np.tile(np.array([0.4, 0.0, 0.27], np.float32), (history, 1))
+        out.append((states, actions, goals))
+    return out
+
+
+class Tally:
+    """Sends and raw replies (decoded after the run, so the client spends its CPU on sending)."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.sent: dict[tuple[int, int], float] = {}
+        self.replies: list[tuple[tuple[int, int], float, bytes, bool]] = []
+        self.recording = False
+
+    def reply(self, key: tuple[int, int], payload: bytes, is_ok: bool) -> None:
+        now = time.perf_counter()
+        with self.lock:
+            self.replies.append((key, now, payload, is_ok))
+
+    def summary(self) -> dict:
+        from protocol import ErrorReply, InferenceReply
+        from protocol.codec import decode_any
+        from protocol.errors import ProtocolError
+
+        rtt, ok, errors, batch, infer = [], set(), {}, [], []
+        for key, now, payload, is_ok in self.replies:
+            sent = self.sent.get(key)
+            if sent is None:
+                continue
+            try:
+                message = decode_any(payload)
+            except ProtocolError:
+                message = None
+            if is_ok and isinstance(message, InferenceReply):
+                rtt.append((now - sent) * 1e3)
+                if now - sent <= DEADLINE_S:
+                    ok.add(key)
+                batch.append(message.batch_size)
+                infer.append(message.infer_ms)
+            else:
+                code = message.code if isinstance(message, ErrorReply) else "transport"
+                errors[code] = errors.get(code, 0) + 1
+        arr = np.asarray(rtt)
+        sent = len(self.sent)
+        return {
+            "requests": sent,
+            "replies": int(arr.size),
+            "p50_ms": float(np.median(arr)) if arr.size else None,
+            "p99_ms": float(np.percentile(arr, 99)) if arr.size else None,
+            "max_ms": float(arr.max()) if arr.size else None,
+            "miss_rate": (sent - len(ok)) / sent if sent else None,
+            "errors": errors,
+            "mean_batch": float(np.mean(batch)) if batch else None,
+            "mean_infer_ms": float(np.mean(infer)) if infer else None,
+        }
+
+
+def drive(endpoint: str, robots: int, duration: float, warmup: float, history: int) -> dict:
+    """Run `robots` simulated 50 Hz request streams against the server; return the statistics."""
+    import zenoh
+
+    from protocol import InferenceRequest, KeySpace
+    from protocol.codec import encode
+    from protocol.session import ZenohConfig, open_session
+
+    keys = KeySpace(PREFIX)
+    data = make_requests(robots, history)
+    tally = Tally()
+    with open_session(ZenohConfig(mode="peer", connect=(endpoint,))) as session:
+        _wait_ready(session, keys, data[0], history)
+        period = 1.0 / RATE_HZ
+        start = time.perf_counter() + 0.05
+        t_rec, t_end = start + warmup, start + warmup + duration
+        seq = [0] * robots
+        cpu0 = os.times()
+        next_send = [start + period * r / robots for r in range(robots)]
+        while True:
+            r = int(np.argmin(next_send))
+            when = next_send[r]
+            if when >= t_end:
+                break
+            delay = when - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            tally.recording = when >= t_rec
+            seq[r] += 1
+            states, actions, goals = data[r]
+            wall = time.time()
+            req = InferenceRequest(
+                f"bench-{r}", seq[r], seq[r], wall, wall + DEADLINE_S, states, actions, goals
+            )
+            key = (r, seq[r])
+
+            def on_reply(reply, key=key) -> None:
+                is_ok = reply.ok is not None
+                body = reply.ok.payload if is_ok else reply.err.payload
+                tally.reply(key, body.to_bytes(), is_ok)
+
+            payload = encode(req)
+            with tally.lock:
+                if tally.recording:
+                    tally.sent[key] = time.perf_counter()
+            session.get(
+                keys.infer(f"bench-{r}"),
+                zenoh.handlers.Callback(on_reply),
+                payload=payload,
+                target=zenoh.QueryTarget.BEST_MATCHING,
+                consolidation=zenoh.ConsolidationMode.NONE,
+                timeout=QUERY_TIMEOUT_S,
+            )
+            next_send[r] += period
+        time.sleep(QUERY_TIMEOUT_S + 0.05)  # let the last replies (and timeouts) arrive
+        cpu1 = os.times()
+    client_cpu = (cpu1.user + cpu1.system - cpu0.user - cpu0.system) / (
+        duration + warmup + QUERY_TIMEOUT_S
+    )
+    with tally.lock:
+        return {"robots": robots, **tally.summary(), "client_cpu": client_cpu}
+
+
+def _wait_ready(session, keys, sample, history: int, timeout: float = 60.0) -> None:
+    """Retry a request until the server answers (routes and the model come up after start)."""
+    import zenoh
+
+    from protocol import InferenceRequest
+    from protocol.codec import encode
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        now = time.time()
+        req = InferenceRequest("bench-ready", 1, 1, now, now + 1.0, *sample)
+        replies = list(
+            session.get(
+                keys.infer("bench-ready"),
+                payload=encode(req),
+                target=zenoh.QueryTarget.BEST_MATCHING,
+                timeout=1.0,
+            )
+        )
+        if any(r.ok is not None for r in replies):
+            return
+        time.sleep(0.2)
+    raise TimeoutError("the server did not answer within 60 s")
+
+
+def headline(rows: list[dict]) -> dict[str, int]:
+    """Per configuration, the largest fleet with p99 < 20 ms and < 1 % misses."""
+    best: dict[str, int] = {}
+    for row in rows:
+        ok = row["p99_ms"] is not None and row["p99_ms"] < 20.0 and (row["miss_rate"] or 0) < 0.01
+        if ok:
+            best[row["config"]] = max(best.get(row["config"], 0), row["robots"])
+        else:
+            best.setdefault(row["config"], 0)
+    return best
+
+
+COLUMNS = [
+    ("config", "server", "s"),
+    ("robots", "robots", "d"),
+    ("requests", "requests", "d"),
+    ("p50_ms", "p50 ms", ".2f"),
+    ("p99_ms", "p99 ms", ".2f"),
+    ("miss_rate", "deadline misses", ".2%"),
+    ("mean_batch", "mean batch", ".1f"),
+    ("mean_infer_ms", "ORT ms/batch", ".2f"),
+    ("client_cpu", "client CPU (cores)", ".2f"),
+]
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fleet", default="1,4,16,32,64", help="fleet sizes")
+    parser.add_argument("--configs", default=",".join(CONFIGS), help=f"of {list(CONFIGS)}")
+    parser.add_argument("--duration", type=float, default=5.0, help="s recorded per point")
+    parser.add_argument("--warmup", type=float, default=1.0, help="s sent before recording")
+    parser.add_argument("--checkpoint", default=None)
+    parser.add_argument("--json", default=None)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    machine = machine_info()
+    sizes = [int(x) for x in args.fleet.split(",") if x]
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="dl-fleet-") as tmp:
+        workdir = Path(tmp)
+        checkpoint = shipped_checkpoint(args.checkpoint, workdir)
+        from server.metadata import read_metadata_props
+
+        props = read_metadata_props(checkpoint.read_bytes())
+        meta = __import__("json").loads(props.get("diffuseloco", "{}"))
+        history = int(meta.get("history", 8))
+        for name in [c for c in args.configs.split(",") if c]:
+            server = start_server(checkpoint, CONFIGS[name], workdir)
+            try:
+                for robots in sizes:
+                    row = drive(server.endpoint, robots, args.duration, args.warmup, history)
+                    row = {"config": name, **CONFIGS[name], **row}
+                    rows.append(row)
+                    print(
+                        f"{name:18s} robots {robots:3d}: p50 {row['p50_ms'] or 0:.2f} ms "
+                        f"p99 {row['p99_ms'] or 0:.2f} ms misses {row['miss_rate'] or 0:.2%}",
+                        flush=True,
+                    )
+            finally:
+                stop_server(server)
+        out = {
+            "checkpoint": str(checkpoint),
+            "checkpoint_graph": meta.get("inference_graph", "traced"),
+            "rate_hz": RATE_HZ,
+            "deadline_ms": DEADLINE_S * 1e3,
+            "results": rows,
+            "headline": headline(rows),
+        }
+    print("\n" + markdown_table(rows, COLUMNS))
+    best = max(out["headline"].items(), key=lambda kv: kv[1], default=("none", 0))
+    print(
+        f"\nHeadline: one server process holds {best[1]} robots at 50 Hz with p99 < 20 ms "
+        f"and < 1 % deadline misses ({best[0]}); per configuration: {out['headline']}"
+    )
+    out["machine"] = finish_machine_info(machine)
+    write_json(args.json, out)
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,406 @@
+"""Per-control-step inference latency at batch 1 on ONE thread: PyTorch eager vs every ONNX form.
+
+    .venv/bin/python bench/inference.py --json bench/results/inference.json
+    .venv/bin/python bench/inference.py --models tiny --calls 20 --rounds 1   # smoke
+
+One control step = one call of the policy: the condition encoders and all S denoising steps.
+Models: `walk` and `five-skill` (untrained, `trainer.export.random_policy`, seed 0) and `shipped`
+(the trained run behind checkpoints/go1_walk.onnx: `--shipped-run`, default runs/go1_walk if it
+holds last.pt, else runs/smoke-small); any config name (e.g. `tiny`) works too. Variants:
+
+- pytorch-eager (the baseline): `DiffusionPolicy.sample` in eval mode under `inference_mode`,
+  torch.set_num_threads(1) — the plain sampling loop (it computes the memory K/V once per call);
+- pytorch-eager-naive: the loop as the paper's code runs it, the full network (encoders, timestep
+  MLP, memory K/V) recomputed at every denoising step (labelled, not the baseline);
+- onnx-traced: the legacy `torch.onnx.export` graph (the previous product); onnx-traced+ortopt:
+  the same through `onnxruntime.transformers.optimizer` (SkipLayerNorm/BiasGelu fusions);
+- fused[...]: `trainer.onnx_optimize` graphs, one per kernel choice;
+- product: exactly what the server runs — `diffuseloco export`'s default output loaded by
+  `server.engine.InferenceEngine` (ORT CPU, intra/inter-op 1) and called through `.infer`;
+- lossy (flagged): the product graph in fp16, with 8-bit / 4-bit weights (MatMulNBits), and
+  OpenVINO f32/bf16 on the traced graph when `openvino` is importable.
+
+Each variant is timed in blocks (`--rounds` blocks of calls/rounds calls, each after a warm-up,
+variants in turn) so that no variant evicts another's weights between calls. max_abs_diff is
+against pytorch-eager on the same inputs and noise (raw joint targets, rad).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench._common import (  # noqa: E402
+    finish_machine_info,
+    machine_info,
+    markdown_table,
+    single_thread_env,
+    summarize_ms,
+    write_json,
+)
+
+single_thread_env()
+
+import numpy as np  # noqa: E402
+
+logger = logging.getLogger("bench.inference")
+DEFAULT_MODELS = ("walk", "five-skill", "shipped")
+SHIPPED_RUNS = ("runs/go1_walk", "runs/smoke-small")
+SHIPPED_CHECKPOINT = Path("checkpoints/go1_walk.onnx")
+FUSED_FORMS = {  # variant -> FusionOptions fields; the first is the product's form
+    "fused[attn=contrib,norm=add]": ("contrib", "contrib", "add"),
+    "fused[attn=contrib,norm=skip]": ("contrib", "contrib", "skip"),
+    "fused[attn=matmul,norm=add]": ("matmul", "matmul", "add"),
+    "fused[self=matmul,cross=contrib,norm=add]": ("matmul", "contrib", "add"),
+    "fused[attn=elementwise,norm=add]": ("elementwise", "elementwise", "add"),
+}
+
+
+@dataclass
+class Variant:
+    name: str
+    run: Callable[[dict[str, np.ndarray]], np.ndarray]
+    lossy: bool = False
+    note: str = ""
+    samples: list[float] = field(default_factory=list)
+
+
+# --- models and inputs ------------------------------------------------------------------------
+def load_model(name: str, shipped_run: str | None):
+    """(policy, config, label) for a config name or `shipped`."""
+    from trainer.config import get_config
+    from trainer.export import random_policy
+    from trainer.rundir import load_run
+
+    if name != "shipped":
+        cfg = get_config(name)
+        return random_policy(cfg, seed=0), cfg, f"random init, config {name}"
+    candidates = [shipped_run] if shipped_run else list(SHIPPED_RUNS)
+    for run_dir in candidates:
+        if run_dir and (Path(run_dir) / "last.pt").is_file():
+            run = load_run(run_dir)
+            return run.policy.eval(), run.config, f"trained run {run_dir} ({run.config.name})"
+    raise FileNotFoundError(f"no shipped run with last.pt among {candidates}")
+
+
+def make_feeds(policy, steps: int, count: int, seed: int = 0) -> list[dict[str, np.ndarray]]:
+    """Batch-1 inputs uniform over the normalizers' [-1, 1] ranges, standard-normal noise."""
+    rng = np.random.default_rng(seed)
+    mc, norm = policy.config, policy.normalizer
+
+    def raw(n, *shape: int) -> np.ndarray:
+        u = rng.uniform(-1.0, 1.0, shape).astype(np.float32)
+        return ((u - n.offset.numpy()) / n.scale.numpy()).astype(np.float32)
+
+    return [
+        {
+            "state_history": raw(norm.state, 1, mc.history, mc.state_dim),
+            "action_history": raw(norm.action, 1, mc.history, mc.action_dim),
+            "goal_history": raw(norm.goal, 1, mc.history, mc.goal_dim),
+            "noise": rng.standard_normal((1, steps, mc.horizon, mc.action_dim), dtype=np.float32),
+        }
+        for _ in range(count)
+    ]
+
+
+# --- variants ---------------------------------------------------------------------------------
+def _ort_session(model, level: str = "all"):
+    import onnxruntime as ort
+
+    from server.engine import GRAPH_OPT_LEVELS
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = opts.inter_op_num_threads = 1
+    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    opts.graph_optimization_level = GRAPH_OPT_LEVELS[level]
+    opts.log_severity_level = 3
+    data = model if isinstance(model, bytes) else model.SerializeToString()
+    sess = ort.InferenceSession(data, opts, providers=["CPUExecutionProvider"])
+    return lambda feed: sess.run(["actions"], feed)[0]
+
+
+def torch_variants(policy) -> list[Variant]:
+    import torch
+
+    from trainer.scheduler import ddpm_step, sampling_timesteps
+
+    torch.set_num_threads(1)
+    policy = policy.eval()
+
+    def eager(feed):
+        with torch.inference_mode():
+            t = [torch.from_numpy(feed[k]) for k in ("state_history", "action_history")]
+            g, z = torch.from_numpy(feed["goal_history"]), torch.from_numpy(feed["noise"])
+            return policy.sample(t[0], t[1], g, z).numpy()
+
+    out = [Variant("pytorch-eager", eager, note="baseline: policy.sample, inference_mode")]
+    cfg = policy.config
+    if policy.is_diffusion and cfg.sampler == "ddpm":
+        steps = sampling_timesteps(policy.schedule, "ddpm", policy.schedule.num_train_timesteps)
+
+        def naive(feed):  # the paper code's loop: whole network per denoising step
+            with torch.inference_mode():
+                s, a, g, z = (torch.from_numpy(feed[k]) for k in feed)
+                io, goal = policy._condition(s, a, g)
+                x = z[:, 0]
+                for j, t in enumerate(steps):
+                    k = torch.full((x.shape[0],), t, dtype=torch.long)
+                    eps = policy.network(x, k, io, goal)
+                    noise = z[:, j + 1] if j + 1 < len(steps) else None
+                    x = ddpm_step(eps, t, x, noise, policy.schedule)
+                return policy.normalizer.action.unnormalize(x).numpy()
+
+        out.append(Variant("pytorch-eager-naive", naive, note="full forward per step (paper code)"))
+    return out
+
+
+def onnx_variants(policy, cfg, workdir: Path, with_lossy: bool, names: set[str] | None, shipped: bool):
+    """Every ONNX form; exports go to `workdir`."""
+    import onnx
+
+    from server.engine import EngineConfig, InferenceEngine
+    from trainer.export import export_policy
+    from trainer.onnx_optimize import FusionOptions, build_fused_model
+
+    def wanted(name: str) -> bool:
+        return names is None or name in names or name.split("[")[0] in names
+
+    sampler, steps = policy.config.sampler, policy.sampling_steps()
+    out: list[Variant] = []
+    traced = workdir / "traced.onnx"
+    if any(wanted(n) for n in ("onnx-traced", "onnx-traced+ortopt", "openvino")):
+        export_policy(policy, traced, config=cfg, graph="traced")
+    if wanted("onnx-traced"):
+        out.append(Variant("onnx-traced", _ort_session(traced.read_bytes()), note="previous product"))
+    if wanted("onnx-traced+ortopt"):
+        from onnxruntime.transformers import optimizer
+
+        mc = policy.config
+        opt = optimizer.optimize_model(
+            str(traced), model_type="bert", num_heads=mc.n_heads, hidden_size=mc.d_model
+        )
+        out.append(Variant("onnx-traced+ortopt", _ort_session(opt.model), note="ORT transformers"))
+    for name, fields in FUSED_FORMS.items():
+        if wanted(name):
+            model = build_fused_model(policy, sampler, steps, FusionOptions(*fields))
+            out.append(Variant(name, _ort_session(model)))
+    product = workdir / "product.onnx"
+    export_policy(policy, product, config=cfg)
+    if wanted("product"):
+        engine = InferenceEngine.from_path(product, EngineConfig(providers=("cpu",)))
+        out.append(
+            Variant(
+                "product",
+                lambda f: engine.infer(*(f[k] for k in f)),
+                note="diffuseloco export → server.engine (fused[attn=contrib,norm=add])",
+            )
+        )
+    if with_lossy:
+        out += lossy_variants(onnx.load(str(product)), traced, wanted)
+    if shipped and SHIPPED_CHECKPOINT.is_file() and wanted("checkpoint-file"):
+        on_disk = InferenceEngine.from_path(SHIPPED_CHECKPOINT, EngineConfig())
+        form = on_disk.metadata.get("inference_graph", "traced")
+        out.append(
+            Variant(
+                "checkpoint-file",
+                lambda f: on_disk.infer(*(f[k] for k in f)),
+                note=f"{SHIPPED_CHECKPOINT} as on disk ({form} graph; may be another run)",
+            )
+        )
+    return out
+
+
+def _gemm_to_matmul(model):
+    """Gemm(x, W, b) -> MatMul + Add, so the weight quantizer sees every weight (a copy)."""
+    import copy
+
+    from onnx import helper
+
+    model = copy.deepcopy(model)
+    nodes = []
+    for node in model.graph.node:
+        if node.op_type == "Gemm" and len(node.input) == 3 and not node.attribute:
+            mid = node.output[0] + "_mm"
+            nodes.append(helper.make_node("MatMul", node.input[:2], [mid]))
+            nodes.append(helper.make_node("Add", [mid, node.input[2]], list(node.output)))
+        else:
+            nodes.append(node)
+    del model.graph.node[:]
+    model.graph.node.extend(nodes)
+    return model
+
+
+def lossy_variants(product_model, traced: Path, wanted) -> list[Variant]:
+    out: list[Variant] = []
+    if wanted("product-fp16"):
+        from onnxruntime.transformers.float16 import convert_float_to_float16
+
+        fp16 = convert_float_to_float16(product_model, keep_io_types=True, disable_shape_infer=True)
+        out.append(Variant("product-fp16", _ort_session(fp16), lossy=True, note="fp16 weights"))
+    for bits in (8, 4):
+        if not wanted(f"product-int{bits}w"):
+            continue
+        from onnxruntime.quantization.matmul_nbits_quantizer import (
+            DefaultWeightOnlyQuantConfig,
+            MatMulNBitsQuantizer,
+        )
+
+        logging.getLogger("onnxruntime").setLevel(logging.WARNING)
+        config = DefaultWeightOnlyQuantConfig(
+            block_size=32, is_symmetric=True, accuracy_level=4, bits=bits
+        )
+        quant = MatMulNBitsQuantizer(_gemm_to_matmul(product_model), algo_config=config)
+        quant.process()
+        note = f"MatMulNBits {bits}-bit weights, block 32, int8 compute"
+        out.append(Variant(f"product-int{bits}w", _ort_session(quant.model.model), True, note))
+    if wanted("openvino"):
+        try:
+            import openvino as ov
+        except ImportError:
+            return out
+        core = ov.Core()
+        for precision in ("f32", "bf16"):
+            model = core.read_model(str(traced))
+            compiled = core.compile_model(
+                model,
+                "CPU",
+                {
+                    "INFERENCE_NUM_THREADS": 1,
+                    "NUM_STREAMS": 1,
+                    "INFERENCE_PRECISION_HINT": precision,
+                    "PERFORMANCE_HINT": "LATENCY",
+                },
+            )
+            request = compiled.create_infer_request()
+
+            def run(feed, request=request):
+                return next(iter(request.infer(feed).values()))
+
+            out.append(Variant(f"openvino-{precision}", run, precision != "f32", "traced graph"))
+    return out
+
+
+# --- timing -----------------------------------------------------------------------------------
+def time_variants(variants: list[Variant], feed, calls: int, warmup: int, rounds: int) -> None:
+    per_round = max(1, calls // rounds)
+    for _ in range(rounds):
+        for v in variants:
+            for _ in range(warmup):
+                v.run(feed)
+            samples = v.samples
+            for _ in range(per_round):
+                t0 = time.perf_counter()
+                v.run(feed)
+                samples.append(time.perf_counter() - t0)
+
+
+def bench_model(name: str, args, workdir: Path) -> tuple[list[dict], dict]:
+    policy, cfg, label = load_model(name, args.shipped_run)
+    names = set(args.variants.split(",")) if args.variants else None
+    variants = [v for v in torch_variants(policy) if names is None or v.name in names]
+    if not any(v.name == "pytorch-eager" for v in variants):
+        variants = torch_variants(policy)[:1] + variants  # the baseline is always measured
+    variants += onnx_variants(policy, cfg, workdir, not args.no_lossy, names, name == "shipped")
+    feeds = make_feeds(policy, policy.sampling_steps(), args.check_inputs)
+    reference = [variants[0].run(f) for f in feeds]
+    diffs = {
+        v.name: max(float(np.abs(v.run(f) - r).max()) for f, r in zip(feeds, reference, strict=True))
+        for v in variants
+    }
+    time_variants(variants, feeds[0], args.calls, args.warmup, args.rounds)
+    eager_ms = summarize_ms(variants[0].samples)["median_ms"]
+    rows = []
+    for v in variants:
+        stats = summarize_ms(v.samples)
+        rows.append(
+            {
+                "model": name,
+                "variant": v.name,
+                "median_ms": stats["median_ms"],
+                "p99_ms": stats["p99_ms"],
+                "speedup_vs_eager": eager_ms / stats["median_ms"],
+                "max_abs_diff": diffs[v.name],
+                "lossy": v.lossy,
+                "mean_ms": stats["mean_ms"],
+                "min_ms": stats["min_ms"],
+                "calls": stats["calls"],
+                "note": v.note,
+            }
+        )
+    mc = policy.config
+    info = {"label": label, "config": cfg.name, "d_model": mc.d_model, "n_layers": mc.n_layers}
+    info.update(sampler=mc.sampler, steps=policy.sampling_steps(), horizon=mc.horizon)
+    info["params"] = int(sum(p.numel() for p in policy.network.parameters()))
+    return rows, info
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--models", default=",".join(DEFAULT_MODELS))
+    parser.add_argument("--calls", type=int, default=300, help="timed calls per variant")
+    parser.add_argument("--warmup", type=int, default=20, help="untimed calls before each block")
+    parser.add_argument("--rounds", type=int, default=3, help="timing blocks per variant")
+    parser.add_argument("--variants", default=None, help="comma list (default: all)")
+    parser.add_argument("--no-lossy", action="store_true", help="skip fp16/int8/int4/OpenVINO")
+    parser.add_argument("--no-roofline", action="store_true")
+    parser.add_argument("--check-inputs", type=int, default=4, help="inputs for max_abs_diff")
+    parser.add_argument("--shipped-run", default=None, help="run dir of the shipped checkpoint")
+    parser.add_argument("--json", default=None, help="write results here")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    machine = machine_info()
+    if machine["loadavg_start"][0] > 1.5:
+        logger.warning("load average %s: other work shares the CPU", machine["loadavg_start"])
+    results, models = [], {}
+    with tempfile.TemporaryDirectory(prefix="dl-bench-") as tmp:
+        for name in [m for m in args.models.split(",") if m]:
+            rows, models[name] = bench_model(name, args, Path(tmp) / name.replace("/", "_"))
+            results += rows
+            print(f"\n### {name} ({models[name]['label']}), batch 1, one thread\n")
+            print(markdown_table(rows, COLUMNS))
+    out = {"results": results, "models": models, "settings": vars(args)}
+    if not args.no_roofline:
+        out["roofline"] = roofline(models, results)
+    out["machine"] = finish_machine_info(machine)
+    write_json(args.json, out)
+    return out
+
+
+COLUMNS = [
+    ("variant", "variant", "s"),
+    ("median_ms", "median ms", ".3f"),
+    ("p99_ms", "p99 ms", ".3f"),
+    ("speedup_vs_eager", "× eager", ".1f"),
+    ("max_abs_diff", "max |Δa| rad", ".1e"),
+    ("lossy", "lossy", ""),
+]
+
+
+def roofline(models: dict[str, dict], results: list[dict]) -> dict:
+    from bench import roofline as rf
+    from trainer.config import get_config
+
+    cfgs = {name: get_config(info["config"]).model for name, info in models.items()}
+    measured = rf.measure(cfgs)
+    print("\n### roofline (batch 1, one thread)\n")
+    for name in cfgs:
+        product = next(
+            (r["median_ms"] for r in results if r["model"] == name and r["variant"] == "product"),
+            None,
+        )
+        measured[name]["product_median_ms"] = product
+        print("- " + rf.line(name, measured[name], product))
+    return measured
+
+
+if __name__ == "__main__":
+    main()
