@@ -6,9 +6,9 @@
 The server is `diffuseloco serve --insecure-local` in its own process (its GIL is its own) on the
 shipped checkpoint (`--checkpoint`, default checkpoints/go1_walk.onnx, else the shipped run
 exported to a temporary file with the current exporter). A client process simulates N robots:
-one scheduler thread sends each robot's `InferenceRequest` (h=8 histories, ~1.5 KB) every 20 ms
-(phases staggered evenly) with a 20 ms deadline, as a non-blocking `session.get`; replies land
-in Zenoh callbacks. Per request: the round trip (send -> reply), and a deadline miss when no
+one thread sends each robot's `InferenceRequest` (h=8 histories, ~1.5 KB, encoded before the run)
+every 20 ms (phases staggered evenly) with a 20 ms deadline, as a non-blocking get on the robot's
+declared querier; replies land in Zenoh callbacks and are decoded after the run. Per request: the round trip (send -> reply), and a deadline miss when no
 valid reply arrived within 20 ms (late, error reply such as OVERLOADED / DEADLINE_EXPIRED, or
 none). Server configurations: batching on (max_batch 32 and 64, max_wait 1 ms) and off
 (max_batch 1); one inference worker unless the configuration says otherwise. Both processes share
@@ -34,14 +34,14 @@ from pathlib import Path
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import numpy as np  # noqa: E402
+
 from bench._common import (  # noqa: E402
     finish_machine_info,
     machine_info,
     markdown_table,
     write_json,
 )
-
-import numpy as np  # noqa: E402
 
 logger = logging.getLogger("bench.fleet")
 RATE_HZ = 50.0
@@ -144,7 +144,6 @@ class Tally:
         self.lock = threading.Lock()
         self.sent: dict[tuple[int, int], float] = {}
         self.replies: list[tuple[tuple[int, int], float, bytes, bool]] = []
-        self.recording = False
 
     def reply(self, key: tuple[int, int], payload: bytes, is_ok: bool) -> None:
         now = time.perf_counter()
@@ -190,7 +189,11 @@ class Tally:
 
 
 def drive(endpoint: str, robots: int, duration: float, warmup: float, history: int) -> dict:
-    """Run `robots` simulated 50 Hz request streams against the server; return the statistics."""
+    """Run `robots` simulated 50 Hz request streams against the server; return the statistics.
+
+    Every request is encoded before the run (its deadline is its planned send time + 20 ms, as
+    a robot's tick clock would set it), so the client's CPU goes to sending, not to msgpack.
+    """
     import zenoh
 
     from protocol import InferenceRequest, KeySpace
@@ -200,51 +203,55 @@ def drive(endpoint: str, robots: int, duration: float, warmup: float, history: i
     keys = KeySpace(PREFIX)
     data = make_requests(robots, history)
     tally = Tally()
+    period = 1.0 / RATE_HZ
+    per_robot = int((warmup + duration) * RATE_HZ)
+    plan = sorted(
+        (period * (k + r / robots), r, k + 1) for r in range(robots) for k in range(per_robot)
+    )
     with open_session(ZenohConfig(mode="peer", connect=(endpoint,))) as session:
         _wait_ready(session, keys, data[0], history)
-        period = 1.0 / RATE_HZ
-        start = time.perf_counter() + 0.05
-        t_rec, t_end = start + warmup, start + warmup + duration
-        seq = [0] * robots
+        queriers = [
+            session.declare_querier(
+                keys.infer(f"bench-{r}"),
+                target=zenoh.QueryTarget.BEST_MATCHING,
+                consolidation=zenoh.ConsolidationMode.NONE,
+                timeout=QUERY_TIMEOUT_S,
+            )
+            for r in range(robots)
+        ]
+        lead = 0.2 + 20e-6 * len(plan)  # time to encode everything below
+        start = time.perf_counter() + lead
+        wall0 = time.time() + lead
+        payloads = [
+            encode(
+                InferenceRequest(
+                    f"bench-{r}", seq, seq, wall0 + when, wall0 + when + DEADLINE_S, *data[r]
+                )
+            )
+            for when, r, seq in plan
+        ]
+        t_rec = start + warmup
         cpu0 = os.times()
-        next_send = [start + period * r / robots for r in range(robots)]
-        while True:
-            r = int(np.argmin(next_send))
-            when = next_send[r]
-            if when >= t_end:
-                break
-            delay = when - time.perf_counter()
+        for (when, r, seq), payload in zip(plan, payloads, strict=True):
+            due = start + when
+            delay = due - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)
-            tally.recording = when >= t_rec
-            seq[r] += 1
-            states, actions, goals = data[r]
-            wall = time.time()
-            req = InferenceRequest(
-                f"bench-{r}", seq[r], seq[r], wall, wall + DEADLINE_S, states, actions, goals
-            )
-            key = (r, seq[r])
+            key = (r, seq)
 
             def on_reply(reply, key=key) -> None:
                 is_ok = reply.ok is not None
                 body = reply.ok.payload if is_ok else reply.err.payload
                 tally.reply(key, body.to_bytes(), is_ok)
 
-            payload = encode(req)
-            with tally.lock:
-                if tally.recording:
+            if due >= t_rec:
+                with tally.lock:
                     tally.sent[key] = time.perf_counter()
-            session.get(
-                keys.infer(f"bench-{r}"),
-                zenoh.handlers.Callback(on_reply),
-                payload=payload,
-                target=zenoh.QueryTarget.BEST_MATCHING,
-                consolidation=zenoh.ConsolidationMode.NONE,
-                timeout=QUERY_TIMEOUT_S,
-            )
-            next_send[r] += period
+            queriers[r].get(zenoh.handlers.Callback(on_reply), payload=payload)
         time.sleep(QUERY_TIMEOUT_S + 0.05)  # let the last replies (and timeouts) arrive
         cpu1 = os.times()
+        for querier in queriers:
+            querier.undeclare()
     client_cpu = (cpu1.user + cpu1.system - cpu0.user - cpu0.system) / (
         duration + warmup + QUERY_TIMEOUT_S
     )
@@ -304,7 +311,7 @@ COLUMNS = [
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--fleet", default="1,4,16,32,64", help="fleet sizes")
+    parser.add_argument("--fleet", default="1,4,8,16,24,32,48,64", help="fleet sizes")
     parser.add_argument("--configs", default=",".join(CONFIGS), help=f"of {list(CONFIGS)}")
     parser.add_argument("--duration", type=float, default=5.0, help="s recorded per point")
     parser.add_argument("--warmup", type=float, default=1.0, help="s sent before recording")

@@ -14,7 +14,8 @@ holds last.pt, else runs/smoke-small); any config name (e.g. `tiny`) works too. 
   MLP, memory K/V) recomputed at every denoising step (labelled, not the baseline);
 - onnx-traced: the legacy `torch.onnx.export` graph (the previous product); onnx-traced+ortopt:
   the same through `onnxruntime.transformers.optimizer` (SkipLayerNorm/BiasGelu fusions);
-- fused[...]: `trainer.onnx_optimize` graphs, one per kernel choice;
+- fused[self/cross/norm]: `trainer.onnx_optimize` graphs, one per kernel choice
+  (`FusionOptions`: self- and cross-attention kernels, residual-norm form);
 - product: exactly what the server runs — `diffuseloco export`'s default output loaded by
   `server.engine.InferenceEngine` (ORT CPU, intra/inter-op 1) and called through `.infer`;
 - lossy (flagged): the product graph in fp16, with 8-bit / 4-bit weights (MatMulNBits), and
@@ -57,11 +58,10 @@ DEFAULT_MODELS = ("walk", "five-skill", "shipped")
 SHIPPED_RUNS = ("runs/go1_walk", "runs/smoke-small")
 SHIPPED_CHECKPOINT = Path("checkpoints/go1_walk.onnx")
 FUSED_FORMS = {  # variant -> FusionOptions fields; the first is the product's form
-    "fused[attn=contrib,norm=add]": ("contrib", "contrib", "add"),
-    "fused[attn=contrib,norm=skip]": ("contrib", "contrib", "skip"),
-    "fused[attn=matmul,norm=add]": ("matmul", "matmul", "add"),
-    "fused[self=matmul,cross=contrib,norm=add]": ("matmul", "contrib", "add"),
-    "fused[attn=elementwise,norm=add]": ("elementwise", "elementwise", "add"),
+    "fused[contrib/contrib/add]": ("contrib", "contrib", "add"),
+    "fused[contrib/contrib/skip]": ("contrib", "contrib", "skip"),
+    "fused[matmul/matmul/add]": ("matmul", "matmul", "add"),
+    "fused[matmul/contrib/add]": ("matmul", "contrib", "add"),
 }
 
 
@@ -163,7 +163,9 @@ def torch_variants(policy) -> list[Variant]:
     return out
 
 
-def onnx_variants(policy, cfg, workdir: Path, with_lossy: bool, names: set[str] | None, shipped: bool):
+def onnx_variants(
+    policy, cfg, workdir: Path, with_lossy: bool, names: set[str] | None, shipped: bool
+):
     """Every ONNX form; exports go to `workdir`."""
     import onnx
 
@@ -180,7 +182,9 @@ def onnx_variants(policy, cfg, workdir: Path, with_lossy: bool, names: set[str] 
     if any(wanted(n) for n in ("onnx-traced", "onnx-traced+ortopt", "openvino")):
         export_policy(policy, traced, config=cfg, graph="traced")
     if wanted("onnx-traced"):
-        out.append(Variant("onnx-traced", _ort_session(traced.read_bytes()), note="previous product"))
+        out.append(
+            Variant("onnx-traced", _ort_session(traced.read_bytes()), note="previous product")
+        )
     if wanted("onnx-traced+ortopt"):
         from onnxruntime.transformers import optimizer
 
@@ -201,7 +205,7 @@ def onnx_variants(policy, cfg, workdir: Path, with_lossy: bool, names: set[str] 
             Variant(
                 "product",
                 lambda f: engine.infer(*(f[k] for k in f)),
-                note="diffuseloco export → server.engine (fused[attn=contrib,norm=add])",
+                note="diffuseloco export → server.engine (fused[contrib/contrib/add])",
             )
         )
     if with_lossy:
@@ -313,7 +317,9 @@ def bench_model(name: str, args, workdir: Path) -> tuple[list[dict], dict]:
     feeds = make_feeds(policy, policy.sampling_steps(), args.check_inputs)
     reference = [variants[0].run(f) for f in feeds]
     diffs = {
-        v.name: max(float(np.abs(v.run(f) - r).max()) for f, r in zip(feeds, reference, strict=True))
+        v.name: max(
+            float(np.abs(v.run(f) - r).max()) for f, r in zip(feeds, reference, strict=True)
+        )
         for v in variants
     }
     time_variants(variants, feeds[0], args.calls, args.warmup, args.rounds)

@@ -80,7 +80,7 @@ def zenoh_overhead(checkpoint: Path, calls: int, workdir: Path) -> dict:
     noise = NoiseSource(0)
     local = []
     for i in range(calls + 20):
-        z = noise.draw("bench-0", engine.noise_shape)
+        z = noise.draw("bench-0", i, engine.noise_shape)
         t0 = time.perf_counter()
         engine.infer(states[None], actions[None], goals[None], z[None])
         if i >= 20:

@@ -43,7 +43,7 @@ from protocol import (
     KeySpace,
     ProtocolError,
 )
-from protocol.codec import MAX_STRING, decode, encode
+from protocol.codec import MAX_PAYLOAD_BYTES, MAX_STRING, decode, encode
 from protocol.messages import Telemetry
 from server.checkpoints import ActiveModel, CheckpointRegistry
 from server.engine import NoiseSource
@@ -185,13 +185,24 @@ class InferenceService:
 
     def _on_query(self, query: Any) -> None:
         payload = query.payload
+        size = 0 if payload is None else len(payload)
+        # An oversized payload is refused here, before it is copied or queued: otherwise a burst
+        # of them (zenoh accepts messages up to 1 GiB by default) would sit in the queue whole.
+        too_large = size > MAX_PAYLOAD_BYTES
         item = _Pending(
             query,
             str(query.key_expr),
-            b"" if payload is None else payload.to_bytes(),
+            b"" if payload is None or too_large else payload.to_bytes(),
             time.monotonic(),
         )
         self.metrics.requests.inc()
+        if too_large:
+            self._reply_error(
+                item,
+                ErrorCode.PAYLOAD_TOO_LARGE,
+                f"payload is {size} bytes; the limit is {MAX_PAYLOAD_BYTES}",
+            )
+            return
         try:
             self._queue.put_nowait(item)
         except queue.Full:
@@ -295,10 +306,7 @@ class InferenceService:
         actions = np.stack([r.request.actions for r in ready])  # (B, h, 12)
         goals = np.stack([r.request.goals for r in ready])  # (B, h, 3)
         noise = np.stack(
-            [
-                self._noise.draw(r.request.robot_id, r.request.seq, engine.noise_shape)
-                for r in ready
-            ]
+            [self._noise.draw(r.request.robot_id, r.request.seq, engine.noise_shape) for r in ready]
         )  # (B,S,n,12)
         t0 = time.perf_counter()
         try:

@@ -32,7 +32,7 @@ def _train(args: argparse.Namespace) -> int:
         overrides["epochs"] = args.epochs
     if args.experts:
         overrides["experts"] = tuple(e.strip() for e in args.experts.split(",") if e.strip())
-    for name in ("batch_size", "seed", "lr", "num_threads"):
+    for name in ("batch_size", "seed", "lr", "num_threads", "start_ticks", "start_repeats"):
         value = getattr(args, name)
         if value is not None:
             overrides[name] = value
@@ -103,6 +103,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--experts", default=None, help="train on these experts' episodes only, e.g. trot,pace"
+    )
+    p.add_argument(
+        "--start-ticks",
+        dest="start_ticks",
+        type=int,
+        default=None,
+        help="oversample windows whose target tick is <= this (leaving a stand)",
+    )
+    p.add_argument(
+        "--start-repeats",
+        dest="start_repeats",
+        type=int,
+        default=None,
+        help="extra copies per epoch of those windows",
     )
     p.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
     p.add_argument(

@@ -129,6 +129,11 @@ class TrainConfig:
     num_threads: int = 0  # 0: every available core
     # Train on the episodes of these experts only (e.g. the walking gaits); None: all of them.
     experts: tuple[str, ...] | None = None
+    # Windows whose target tick t <= start_ticks (the first steps out of a stand, one per episode)
+    # appear 1 + start_repeats times per epoch. Without it a DDPM underfits those rare windows and
+    # in closed loop stays standing: a standing history then predicts standing again.
+    start_ticks: int = 0
+    start_repeats: int = 0
 
     def __post_init__(self) -> None:
         _positive("samples", self.samples)
@@ -152,6 +157,11 @@ class TrainConfig:
             raise ValueError(f"`ema_max_decay` must lie in [0, 1). Got {self.ema_max_decay!r}.")
         _positive("ema_power", self.ema_power)
         _fraction("val_fraction", self.val_fraction)
+        if self.start_ticks < 0 or self.start_repeats < 0:
+            raise ValueError(
+                f"`start_ticks` and `start_repeats` must be >= 0. Got {self.start_ticks!r}, "
+                f"{self.start_repeats!r}."
+            )
         if self.num_threads < 0:
             raise ValueError(f"`num_threads` must be >= 0. Got {self.num_threads!r}.")
         self.adam_betas = tuple(self.adam_betas)  # JSON round trips give lists

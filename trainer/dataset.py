@@ -121,7 +121,9 @@ def load_zarr(path: str | Path, experts: tuple[str, ...] | None = None) -> Locom
         if not keep.any():
             raise ValueError(f"{path} holds no episode of experts {list(experts)}.")
         starts = np.concatenate([[0], ends[:-1]])
-        rows = np.concatenate([np.arange(s, e) for s, e in zip(starts[keep], ends[keep], strict=True)])
+        rows = np.concatenate(
+            [np.arange(s, e) for s, e in zip(starts[keep], ends[keep], strict=True)]
+        )
         states, actions, goals = states[rows], actions[rows], goals[rows]
         ends = np.cumsum(ends[keep] - starts[keep]).astype(np.int64)
         per_expert = attrs.get("expert_goal_ranges") or {}
@@ -162,8 +164,15 @@ class WindowSampler:
     """Delayed-input windows over a set of episodes; batches are gathered in numpy, no workers."""
 
     def __init__(
-        self, data: LocomotionDataset, episodes: np.ndarray, history: int, horizon: int
+        self,
+        data: LocomotionDataset,
+        episodes: np.ndarray,
+        history: int,
+        horizon: int,
+        start_ticks: int = 0,
+        start_repeats: int = 0,
     ) -> None:
+        """`start_repeats` extra copies of every window with t <= `start_ticks` (see TrainConfig)."""
         self.history, self.horizon = history, horizon
         starts, ends = data.episode_starts[episodes], data.episode_ends[episodes]
         lengths = ends - starts
@@ -173,6 +182,12 @@ class WindowSampler:
         self._length = np.repeat(lengths, counts)  # (M,)
         offsets = np.cumsum(counts) - counts
         self._t = np.arange(int(counts.sum())) - np.repeat(offsets, counts) + 1  # (M,) local t
+        if start_repeats > 0 and start_ticks > 0:
+            early = np.flatnonzero(self._t <= start_ticks)
+            extra = np.tile(early, start_repeats)
+            self._start = np.concatenate([self._start, self._start[extra]])
+            self._length = np.concatenate([self._length, self._length[extra]])
+            self._t = np.concatenate([self._t, self._t[extra]])
         self._states = data.states
         self._goals = data.goals
         # Row N holds a_{-1} = stand_action, so padded previous actions are one gather.

@@ -11,13 +11,20 @@ function from the policy's weights:
   encoders' first layer), the output un-normalization, action-embedding bias + position
   embedding, the 1/sqrt(d_head) attention scale (folded into the query projections) and the
   sampler's coefficients;
-- the memory K/V of every layer is projected by one MatMul per call and laid out, with each step's
-  timestep-token K/V, as one (B, S·L·2·H, 1+2h, dh) tensor that one `Split` cuts into the
-  (B, H, 1+2h, dh) key and value of each (step, layer);
+- the memory K/V of every layer is projected by one MatMul per call and cut by one `Split` into
+  each layer's (B, H, 2h, dh) key and value, shared by all steps; the step's timestep-token key
+  and value join them inside the attention kernel (`MultiHeadAttention`'s past-key inputs, or a
+  separate score column), so nothing is replicated per step;
 - tokens travel as a 2-D (B·n, d) matrix, so every linear layer is one `Gemm` with its bias;
-  attention is batched MatMul + Softmax over (B, H, ·, ·), or ORT's contrib `Attention` /
-  `MultiHeadAttention` kernels (`FusionOptions`); residual + LayerNorm is `Add` +
-  `LayerNormalization` or the contrib `SkipLayerNormalization`.
+  attention is ORT's contrib `Attention` (causal self-attention with its QKV projection) and
+  `MultiHeadAttention`, or batched MatMul + Softmax (`FusionOptions`); broadcast Mul + ReduceSum
+  attention was tried and measured slower at batch 1 and 32;
+  residual + LayerNorm is `Add` + `LayerNormalization` (the contrib `SkipLayerNormalization`
+  measured slower on one core).
+
+Measured on one core (bench/inference.py): the default form is the fastest at batch 1; at
+batch 32 the MatMul self-attention is a few per cent faster (the contrib kernels loop over
+(robot, head) pairs).
 
 It is an exact rewrite (float32 throughout; only the order of rounding differs). `export_policy`
 checks it against `DiffusionPolicy.sample` before writing it. A network with a memory mask (a
@@ -26,6 +33,7 @@ non-delayed layout) is not covered: `supports()` is False and the export keeps t
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -38,7 +46,7 @@ from trainer.scheduler import sampling_timesteps
 
 MS_DOMAIN = "com.microsoft"
 LN_EPS = 1e-5  # nn.LayerNorm's default, used by every norm of the network
-ATTENTION_KINDS = ("matmul", "contrib", "elementwise")
+ATTENTION_KINDS = ("contrib", "matmul")
 NORM_KINDS = ("add", "skip")
 
 
@@ -46,9 +54,8 @@ NORM_KINDS = ("add", "skip")
 class FusionOptions:
     """Which kernels the fused graph uses (all exact; the defaults measured fastest on one core).
 
-    self_attention / cross_attention: "matmul" (batched MatMul + Softmax over (B, H, ·, ·)),
-    "contrib" (com.microsoft `Attention` / `MultiHeadAttention`, fastest at batch 1) or
-    "elementwise" (broadcast Mul + ReduceSum: no per-(robot, head) GEMM calls, for big batches); norm: "add" (`Add` + `LayerNormalization`)
+    self_attention / cross_attention: "contrib" (com.microsoft `Attention` / `MultiHeadAttention`,
+    fastest at batch 1) or "matmul" (batched MatMul + Softmax over (B, H, ·, ·)); norm: "add" (`Add` + `LayerNormalization`)
     or "skip" (`SkipLayerNormalization` + `BiasGelu`).
     """
 
@@ -86,18 +93,22 @@ class _Builder:
         self.scale = 1.0 / float(np.sqrt(self.dh))
         self.nodes: list[Any] = []
         self.inits: list[Any] = []
+        self._consts: dict[tuple, str] = {}
         self._count = 0
-        self._kv_len: dict[str, int] = {}  # key tensor -> its number of keys (elementwise path)
 
     # --- primitives ---------------------------------------------------------------------
     def const(self, name: str, value: Any) -> str:
+        """An initializer; equal contents share one (a layer's weights are built once per step,
+        and every step must read the same copy, or S copies would crowd the caches)."""
         from onnx import numpy_helper
 
         arr = np.asarray(value)
         arr = arr.astype(np.int64) if arr.dtype.kind in "iub" else arr.astype(np.float32)
-        uname = f"{name}_{len(self.inits)}"
-        self.inits.append(numpy_helper.from_array(arr, uname))
-        return uname
+        key = (arr.dtype.str, arr.shape, hashlib.sha1(arr.tobytes()).hexdigest())
+        if key not in self._consts:
+            self._consts[key] = f"{name}_{len(self.inits)}"
+            self.inits.append(numpy_helper.from_array(arr, self._consts[key]))
+        return self._consts[key]
 
     def op(self, op_type: str, inputs: list[str], n_out: int = 1, domain: str = "", **attrs):
         from onnx import helper
@@ -105,7 +116,9 @@ class _Builder:
         self._count += 1
         outs = [f"{op_type.lower()}{self._count}_{i}" for i in range(n_out)]
         self.nodes.append(
-            helper.make_node(op_type, inputs, outs, f"{op_type}{self._count}", domain=domain, **attrs)
+            helper.make_node(
+                op_type, inputs, outs, f"{op_type}{self._count}", domain=domain, **attrs
+            )
         )
         return outs[0] if n_out == 1 else outs
 
@@ -143,7 +156,9 @@ class _Builder:
 
     def to_heads(self, x2d: str, parts: int = 1) -> str:
         """(B·n, parts·d) -> (B, parts·H, n, dh)."""
-        x = self.op("Reshape", [x2d, self.const("shape", [-1, self.n, parts * self.heads, self.dh])])
+        x = self.op(
+            "Reshape", [x2d, self.const("shape", [-1, self.n, parts * self.heads, self.dh])]
+        )
         return self.op("Transpose", [x], perm=[0, 2, 1, 3])
 
     def from_heads(self, x: str) -> str:
@@ -157,32 +172,6 @@ class _Builder:
         if mask is not None:
             s = self.op("Add", [s, mask])
         return self.op("MatMul", [self.op("Softmax", [s], axis=-1), v])
-
-    def attend_elementwise(self, q: str, kvs: list[tuple[str, str]], mask: str | None) -> str:
-        """Attention as broadcast products: q (B, n, H, 1, dh), each (k, v) (B|1, 1, H, S, dh);
-        the key groups share one softmax. Returns (B, n, H, dh)."""
-        axes = self.const("axes", [-1])
-        scores = [self.op("ReduceSum", [self.op("Mul", [q, k]), axes], keepdims=0) for k, _ in kvs]
-        s = scores[0] if len(scores) == 1 else self.op("Concat", scores, axis=-1)  # (B, n, H, S)
-        if mask is not None:
-            s = self.op("Add", [s, mask])
-        p = self.op("Unsqueeze", [self.op("Softmax", [s], axis=-1), axes])  # (B, n, H, S, 1)
-        if len(kvs) > 1:
-            sizes = self.const("split", [self.kv_len(k) for k, _ in kvs])
-            p = self.op("Split", [p, sizes], n_out=len(kvs), axis=3)
-        p = p if isinstance(p, list) else [p]
-        outs = [
-            self.op("ReduceSum", [self.op("Mul", [pi, v]), self.const("axes", [3])], keepdims=0)
-            for pi, (_, v) in zip(p, kvs, strict=True)
-        ]
-        return outs[0] if len(outs) == 1 else self.op("Add", outs)
-
-    def kv_len(self, name: str) -> int:
-        return self._kv_len[name]
-
-    def from_rows(self, x: str) -> str:
-        """(B, n, H, dh) -> (B·n, d)."""
-        return self.op("Reshape", [x, self.const("shape", [-1, self.d])])
 
     def to_3d(self, x2d: str) -> str:
         return self.op("Reshape", [x2d, self.const("shape", [-1, self.n, self.d])])
@@ -239,11 +228,6 @@ class _Builder:
         kv = self.op("Reshape", [kv, self.const("shape", [-1, mem, n_layers * 2 * heads, dh])])
         kv = self.op("Transpose", [kv], perm=[0, 2, 1, 3])  # (B, L·2·H, 2h, dh)
         cond = self.op("Split", [kv], n_out=n_layers * 2, axis=1)  # (B, H, 2h, dh) each
-        if self.opt.cross_attention == "elementwise":
-            shape = self.const("shape", [-1, 1, heads, mem, dh])
-            cond = [self.op("Reshape", [c, shape]) for c in cond]  # (B, 1, H, 2h, dh)
-            for c in cond:
-                self._kv_len[c] = mem
         if self.opt.cross_attention == "contrib":
             flat = time_kv[:, :, :, :, 0, :].reshape(1, steps * n_layers * 2, heads * dh)
             count = self.const("d", [steps * n_layers * 2, heads * dh])
@@ -252,18 +236,19 @@ class _Builder:
             parts = self.op("Split", [tok], n_out=steps * n_layers * 2, axis=1)  # (B, 1, d)
             time_parts = [parts[i] for i in range(steps * n_layers * 2)]
         else:
-            lead = (None,) if self.opt.cross_attention == "matmul" else (None, None)
             time_parts = [
-                self.const("time_kv", time_kv[j, i, kv_][lead])  # (1, [1,] H, 1, dh)
+                self.const("time_kv", time_kv[j, i, kv_][None])  # (1, H, 1, dh)
                 for j in range(steps)
                 for i in range(n_layers)
                 for kv_ in range(2)
             ]
-            for t in time_parts:
-                self._kv_len[t] = 1
         return [
             [
-                (*time_parts[(j * n_layers + i) * 2 : (j * n_layers + i) * 2 + 2], cond[2 * i], cond[2 * i + 1])
+                (
+                    *time_parts[(j * n_layers + i) * 2 : (j * n_layers + i) * 2 + 2],
+                    cond[2 * i],
+                    cond[2 * i + 1],
+                )
                 for i in range(n_layers)
             ]
             for j in range(steps)
@@ -285,14 +270,6 @@ class _Builder:
         w[:, : self.d] *= self.scale
         b[: self.d] *= self.scale
         mask = self.const("causal", _np(self.net.self_mask))  # (n, n) additive
-        if self.opt.self_attention == "elementwise":
-            shape = [-1, self.n, 3, self.heads, self.dh]
-            qkv = self.op("Reshape", [self.gemm(ln, w, b, "qkv"), self.const("shape", shape)])
-            q, k, v = self.op("Split", [qkv], n_out=3, axis=2)  # (B, n, 1, H, dh)
-            q = self.op("Reshape", [q, self.const("shape", [-1, self.n, self.heads, 1, self.dh])])
-            k, v = (self.op("Transpose", [t], perm=[0, 2, 3, 1, 4]) for t in (k, v))  # (B,1,H,n,dh)
-            mask = self.const("causal", _np(self.net.self_mask)[:, None, :])  # (n, 1, n)
-            return self.from_rows(self.attend_elementwise(q, [(k, v)], mask))
         qkv = self.to_heads(self.gemm(ln, w, b, "qkv"), parts=3)  # (B, 3H, n, dh)
         q, k, v = self.op("Split", [qkv], n_out=3, axis=1)
         return self.from_heads(self.attend(q, k, v, mask))
@@ -310,10 +287,6 @@ class _Builder:
                 num_heads=self.heads,
             )[0]
             return self.op("Reshape", [att, self.const("shape", [-1, self.d])])
-        if self.opt.cross_attention == "elementwise":
-            q = self.linear(ln, ca.q_proj, "ca_q", scale=self.scale)
-            q = self.op("Reshape", [q, self.const("shape", [-1, self.n, self.heads, 1, self.dh])])
-            return self.from_rows(self.attend_elementwise(q, [(k_t, v_t), (k_c, v_c)], None))
         q = self.to_heads(self.linear(ln, ca.q_proj, "ca_q", scale=self.scale))  # (B, H, n, dh)
         s_t = self.op("FusedMatMul", [q, k_t], domain=MS_DOMAIN, transB=1)  # (B, H, n, 1)
         s_c = self.op("FusedMatMul", [q, k_c], domain=MS_DOMAIN, transB=1)  # (B, H, n, 2h)
@@ -337,7 +310,9 @@ class _Builder:
         layers = self.net.layers
         x, ln = x_emb, self.layer_norm(x_emb, layers[0].norm1)
         for i, layer in enumerate(layers):
-            y, bias = self.out_proj(self.self_attention(ln, layer), layer.self_attn.out_proj, "sa_o")
+            y, bias = self.out_proj(
+                self.self_attention(ln, layer), layer.self_attn.out_proj, "sa_o"
+            )
             ln, x = self.residual_norm(y, x, bias, layer.norm2)
             att = self.cross_attention(ln, layer, *kv_step[i])
             y, bias = self.out_proj(att, layer.cross_attn.out_proj, "ca_o")
@@ -424,7 +399,14 @@ def build_fused_model(
             x_emb = g.op("Reshape", [g.op("Add", [g.op("MatMul", [x, emb_w]), emb_b_c]), shape_2d])
             eps = eps_of(g.denoise(x_emb, kv[j]))
             x0 = g.op("Sub", [x, g.op("Mul", [eps, g.const("c", x0_eps)])])
-            x0 = g.op("Clip", [g.op("Mul", [x0, g.const("c", x0_scale)]), g.const("lo", -1.0), g.const("hi", 1.0)])
+            x0 = g.op(
+                "Clip",
+                [
+                    g.op("Mul", [x0, g.const("c", x0_scale)]),
+                    g.const("lo", -1.0),
+                    g.const("hi", 1.0),
+                ],
+            )
             prev = g.op("Mul", [x0, g.const("c", x0_coef)])
             other, coef = (x, x_coef) if sampler == "ddpm" else (eps, eps_coef)
             x = g.op("Add", [prev, g.op("Mul", [other, g.const("c", coef)])])

@@ -4,7 +4,6 @@ loopback, robot-side Zenoh sessions, and the report that collects the README num
 from __future__ import annotations
 
 import contextlib
-import logging
 import os
 import shutil
 import signal
@@ -152,7 +151,9 @@ class ServerProcess:
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
-                raise RuntimeError(f"server exited with {self.proc.returncode}: {self.log()[-2000:]}")
+                raise RuntimeError(
+                    f"server exited with {self.proc.returncode}: {self.log()[-2000:]}"
+                )
             with contextlib.suppress(httpx.HTTPError):
                 if httpx.get(f"{self.url}/ready", timeout=1.0).status_code == 200:
                     return self
@@ -189,18 +190,3 @@ def server_process(ckpt_dir: Path, zenoh_endpoint: str, tmp_path: Path) -> Itera
     yield make
     for proc in made:
         proc.stop()
-
-
-@pytest.fixture
-def server_errors(caplog: pytest.LogCaptureFixture) -> Iterator[Callable[[], list[str]]]:
-    """ERROR-level (and worse) records logged by the in-process server during the test."""
-    caplog.set_level(logging.DEBUG, logger="server")
-
-    def errors() -> list[str]:
-        return [
-            f"{r.name}: {r.getMessage()}"
-            for r in caplog.records
-            if r.levelno >= logging.ERROR and r.name.startswith("server")
-        ]
-
-    yield errors

@@ -172,7 +172,12 @@ class RequestStream:
         seq = self._seq
         now_wall, now = time.time(), time.monotonic()
         req = self._template
-        req.seq, req.tick, req.sent_at, req.deadline = seq, seq, now_wall, now_wall + self.deadline_s
+        req.seq, req.tick, req.sent_at, req.deadline = (
+            seq,
+            seq,
+            now_wall,
+            now_wall + self.deadline_s,
+        )
         record = _Sent(seq, now, now + self.deadline_s)
         with self._lock:
             self._sent[seq] = record
@@ -206,11 +211,15 @@ class RequestStream:
     def _on_reply(self, seq: int, reply: Any) -> None:
         message = parse_reply(reply)
         with self._lock:
-            self._sent[seq].answers.append((time.monotonic(), message))
+            record = self._sent.get(seq)
+            if record is not None:
+                record.answers.append((time.monotonic(), message))
 
     def _on_finish(self, seq: int) -> None:
         with self._lock:
-            self._sent[seq].finished = True
+            record = self._sent.get(seq)
+            if record is not None:
+                record.finished = True
 
     def stop(self, drain_s: float | None = None) -> StreamStats:
         """Stop sending, wait for open queries to end, and summarize."""
@@ -255,7 +264,10 @@ class RequestStream:
                         got_ok_in_time = True
                     else:
                         stats.late_ok += 1
-                    if not stats.checkpoint_ids or stats.checkpoint_ids[-1] != message.checkpoint_id:
+                    if (
+                        not stats.checkpoint_ids
+                        or stats.checkpoint_ids[-1] != message.checkpoint_id
+                    ):
                         stats.checkpoint_ids.append(message.checkpoint_id)
                 elif isinstance(message, ErrorReply):
                     errors[message.code] += 1
@@ -267,95 +279,6 @@ class RequestStream:
         stats.errors = dict(errors)
         stats.latency_ms = percentiles(stats.latencies)
         return stats
-
-
-# Streams in their own process ------------------------------------------------------------------
-
-
-def _streams_main(argv: list[str] | None = None) -> int:
-    """`python -m tests.reliability.support --endpoint E --robots a,b --rate 50 --history 8`:
-    stream until stdin closes (or `--seconds` pass), then print every stream's stats as JSON."""
-    import argparse
-    import sys
-
-    from protocol.session import ZenohConfig, open_session
-
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--endpoint", required=True)
-    parser.add_argument("--robots", default="good-0")
-    parser.add_argument("--rate", type=float, default=50.0)
-    parser.add_argument("--history", type=int, default=8)
-    parser.add_argument("--seconds", type=float, default=0.0)
-    parser.add_argument("--deadline-ms", type=float, default=CONTROL_PERIOD_S * 1e3)
-    args = parser.parse_args(argv)
-    with open_session(ZenohConfig(mode="peer", connect=(args.endpoint,))) as session:
-        keys = KeySpace()
-        wait_for_server(session, keys, history=args.history)
-        streams = [
-            RequestStream(
-                session,
-                keys,
-                robot,
-                rate_hz=args.rate,
-                history=args.history,
-                deadline_s=args.deadline_ms / 1e3,
-                query_timeout_s=max(1.0, 2 * args.deadline_ms / 1e3),
-            )
-            for robot in args.robots.split(",")
-        ]
-        for i, stream in enumerate(streams):
-            stream.start()
-            time.sleep(1.0 / args.rate / len(streams) * (i > 0))  # spread them over a period
-        print("started", flush=True)
-        if args.seconds > 0:
-            time.sleep(args.seconds)
-        else:
-            sys.stdin.read()
-        stats = [stream.stop().as_dict() for stream in streams]
-    print(json.dumps(stats), flush=True)
-    return 0
-
-
-class StreamProcess:
-    """`RequestStream`s in a child process, so neither the fuzzer's nor an in-process server's
-    Python work can starve them (one GIL per process): they measure what separate robots see."""
-
-    def __init__(
-        self,
-        endpoint: str,
-        robots: str = "good-0",
-        rate_hz: float = 50.0,
-        history: int = 8,
-        deadline_ms: float = CONTROL_PERIOD_S * 1e3,
-    ) -> None:
-        self.args = [
-            "--endpoint", endpoint, "--robots", robots, "--rate", str(rate_hz),
-            "--history", str(history), "--deadline-ms", str(deadline_ms),
-        ]  # fmt: skip
-        self.proc: Any = None
-
-    def start(self, timeout: float = 60.0) -> StreamProcess:
-        import subprocess
-        import sys
-
-        repo = Path(__file__).resolve().parents[2]
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "tests.reliability.support", *self.args],
-            cwd=repo,
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            text=True,
-        )
-        deadline = time.monotonic() + timeout
-        line = self.proc.stdout.readline()  # "started" once a server has answered
-        if line.strip() != "started" or time.monotonic() > deadline:
-            self.proc.kill()
-            raise RuntimeError(f"stream process did not start: {line!r}")
-        return self
-
-    def stop(self, timeout: float = 30.0) -> list[dict[str, Any]]:
-        out, _ = self.proc.communicate("", timeout=timeout)
-        return json.loads(out.strip().splitlines()[-1])
 
 
 def metric_value(metrics_text: str, name: str, **labels: str) -> float:
@@ -400,7 +323,3 @@ class Report:
         except OSError:
             return None
         return path
-
-
-if __name__ == "__main__":
-    raise SystemExit(_streams_main())

@@ -50,12 +50,17 @@ def mutating_routes(live: Any) -> list[tuple[str, str]]:
     """(method, path) of every route that may change state: from the schema AND the app itself."""
     schema = httpx.get(f"{live.http_url}/openapi.json", timeout=10).json()
     from_schema = {
-        (m.upper(), p) for p, ops in schema["paths"].items() for m in ops if m.upper() not in READ_METHODS
+        (m.upper(), p)
+        for p, ops in schema["paths"].items()
+        for m in ops
+        if m.upper() not in READ_METHODS
     }
     from server.api import create_app
 
     from_app = {
-        (m, path) for m, path in _served_routes(create_app(live.context).routes) if m not in READ_METHODS
+        (m, path)
+        for m, path in _served_routes(create_app(live.context).routes)
+        if m not in READ_METHODS
     }
     assert from_app == from_schema, f"routes missing from the schema: {from_app - from_schema}"
     return sorted(from_schema)
@@ -70,7 +75,9 @@ def _request(client: httpx.Client, method: str, path: str, headers: dict[str, st
     return client.request(method, url, json=body, headers=headers).status_code
 
 
-def test_every_mutating_route_refuses_missing_and_wrong_tokens(server_factory: Any, report: Any) -> None:
+def test_every_mutating_route_refuses_missing_and_wrong_tokens(
+    server_factory: Any, report: Any
+) -> None:
     live = server_factory()
     routes = mutating_routes(live)
     assert ("PUT", "/robots/{robot_id}/goal") in routes and ("POST", "/checkpoints") in routes
@@ -101,9 +108,7 @@ def test_token_comparison_is_constant_time() -> None:
     from server.api import deps
 
     tree = ast.parse(inspect.getsource(deps.require_token))
-    calls = [
-        ast.unparse(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)
-    ]
+    calls = [ast.unparse(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)]
     assert "hmac.compare_digest" in calls
     for path in sorted((REPO / "server").rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
@@ -111,9 +116,9 @@ def test_token_comparison_is_constant_time() -> None:
                 isinstance(op, ast.Eq | ast.NotEq) for op in node.ops
             ):
                 text = ast.unparse(node)
-                assert "secret" not in text and "credentials" not in text and "token ==" not in text, (
-                    f"{path.name}: {text}"
-                )
+                assert (
+                    "secret" not in text and "credentials" not in text and "token ==" not in text
+                ), f"{path.name}: {text}"
 
 
 def _read_everything(client: httpx.Client) -> dict[str, str]:
@@ -187,19 +192,7 @@ def _client_file(tmp_path: Path, user: str, password: str) -> Path:
     return path
 
 
-ACL_FILES = [
-    pytest.param("router-acl-roles.json5", id="roles"),
-    pytest.param(
-        "router-acl.json5",
-        id="shipped",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="router-acl.json5 lacks robot egress `declare_queryable` (inference keys) and "
-            "`declare_subscriber` (state/telemetry): the robot gets no replies and the server "
-            "no telemetry (fixed in router-acl-roles.json5)",
-        ),
-    ),
-]
+ACL_FILES = [pytest.param("router-acl.json5", id="shipped")]
 
 
 @pytest.mark.parametrize("acl_file", ACL_FILES)
@@ -271,7 +264,7 @@ def test_acl_only_the_server_answers_and_sets_goals_with_the_real_parts(
     assert policy >= 25, json.dumps(summary.as_dict())
     assert summary.checkpoint_ids == [active]
     assert telemetry_seen > 0, "the server never received the robot's telemetry"
-    if acl_file == "router-acl-roles.json5":  # the observer role may watch
+    if acl_file == "router-acl.json5":  # the observer role may watch
         from protocol.codec import decode
 
         assert watched and decode(watched[-1], Telemetry).robot_id == "go1"

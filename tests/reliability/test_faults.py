@@ -21,7 +21,7 @@ import zenoh
 from protocol.session import ZenohConfig
 from tests.reliability.conftest import auth
 from tests.reliability.robot_harness import InstrumentedRobot
-from tests.reliability.support import StreamProcess
+from tests.reliability.stream_process import StreamProcess
 
 GOAL = {"vx": 0.4, "yaw_rate": 0.1, "height": 0.27}
 
@@ -199,7 +199,10 @@ def test_checkpoint_swaps_during_a_burst(
             time.sleep(1.0)
         status = http.get("/status").json()
     stats = streams.stop()
-    total = {k: sum(s[k] for s in stats) for k in ("sent", "ok", "no_answer", "misses", "duplicates", "mismatched")}
+    total = {
+        k: sum(s[k] for s in stats)
+        for k in ("sent", "ok", "no_answer", "misses", "duplicates", "mismatched")
+    }
     errors = _count(code for s in stats for code, n in s["errors"].items() for _ in range(n))
     assert total["no_answer"] == 0 and total["duplicates"] == 0 and total["mismatched"] == 0, total
     assert set(errors) <= {"deadline_expired"}, errors

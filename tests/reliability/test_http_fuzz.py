@@ -154,7 +154,7 @@ def test_oversized_uploads_are_refused_and_leave_nothing(
 
     def chunked() -> Iterator[bytes]:  # no Content-Length: the limit must hold while streaming
         boundary = b"bnd"
-        yield b"--bnd\r\nContent-Disposition: form-data; name=\"file\"; filename=\"big2.onnx\"\r\n"
+        yield b'--bnd\r\nContent-Disposition: form-data; name="file"; filename="big2.onnx"\r\n'
         yield b"Content-Type: application/octet-stream\r\n\r\n"
         for _ in range(3):
             yield b"\x00" * (1 << 20)
@@ -217,7 +217,9 @@ def test_path_traversal_in_checkpoint_names(
         r2 = client.post("/checkpoints", files={"file": (name, b"data")}, headers=auth())
         statuses += [(f"name={name!r}", r1.status_code), (f"filename={name!r}", r2.status_code)]
     # No name at all (an empty form field falls back to the file name, here empty too).
-    r3 = client.post("/checkpoints", files={"file": ("", b"data")}, data={"name": ""}, headers=auth())
+    r3 = client.post(
+        "/checkpoints", files={"file": ("", b"data")}, data={"name": ""}, headers=auth()
+    )
     statuses.append(("empty", r3.status_code))
     report.count("http_explicit", "path_traversal", len(statuses))
     bad = [(n, s) for n, s in statuses if not 400 <= s < 500]

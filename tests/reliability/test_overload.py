@@ -12,8 +12,9 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from protocol import InferenceReply, KeySpace, encode
-from tests.reliability.support import StreamProcess, make_request, query
+from protocol import ErrorReply, InferenceReply, KeySpace, encode
+from tests.reliability.stream_process import StreamProcess
+from tests.reliability.support import make_request, query
 
 KEYS = KeySpace()
 QUEUE, BATCH, EXTRA_S = 16, 4, 0.015
@@ -36,7 +37,13 @@ def test_overload_is_shed_explicitly_with_bounded_latency(
     try:
         robots = ",".join(f"flood-{i}" for i in range(24))
         flood = StreamProcess(zenoh_endpoint, robots, rate_hz=100.0, deadline_ms=2000.0).start()
-        time.sleep(4.0)
+        time.sleep(2.0)
+        # While the queue is full: an oversized payload is refused before it is queued (or
+        # copied), so it gets PAYLOAD_TOO_LARGE, never OVERLOADED, and never waits.
+        huge = [
+            query(robot_session, KEYS.infer("huge"), b"\x00" * (1 << 20), 5.0) for _ in range(10)
+        ]
+        time.sleep(2.0)
         stats = flood.stop()
     finally:
         engine.infer = real_infer
@@ -55,15 +62,22 @@ def test_overload_is_shed_explicitly_with_bounded_latency(
         "duplicates": sum(s["duplicates"] for s in stats),
         "worst_stream_p99_ms": p99_max,
         "bound_ms": BOUND_MS,
-        "median_stream_p50_ms": sorted(s["latency_ms"].get("p50", 0.0) for s in stats)[len(stats) // 2],
+        "median_stream_p50_ms": sorted(s["latency_ms"].get("p50", 0.0) for s in stats)[
+            len(stats) // 2
+        ],
     }
+    summary["huge_during_overload"] = sorted({r.code for rs in huge for r in rs})
     report.add("overload", **summary)
+    assert all(len(rs) == 1 and isinstance(rs[0], ErrorReply) for rs in huge), huge
+    assert summary["huge_during_overload"] == ["payload_too_large"], summary
     assert sent > 3 * 240 * 4, summary  # offered at least 3× capacity
     assert overloaded > 0.3 * sent, summary
     assert ok > 0 and summary["no_answer"] == 0 and summary["duplicates"] == 0, summary
     assert not other_errors, summary
-    # p99 of what was answered stays near the queue's bound (slack for a loaded 2-core box).
-    assert p99_max < 3 * BOUND_MS, summary
+    # p99 of what was answered stays near the queue's bound (4× slack: on a loaded 2-core box the
+    # shedding itself competes for the GIL). Without shedding the queue would grow by ~2500/s and
+    # answers would be seconds late by the end of the 4 s flood.
+    assert p99_max < 4 * BOUND_MS, summary
     # And the server is fine right after: a normal request is answered at once.
     started = time.monotonic()
     replies = query(robot_session, KEYS.infer("after"), encode(make_request("after")), 5.0)

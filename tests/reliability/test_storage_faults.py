@@ -117,7 +117,9 @@ def test_disk_full_and_read_only_during_upload(
             disk.healthy()  # end the simulated ENOSPC before simulating EROFS
         disk.read_only()
         statuses["ro_upload"] = upload("small.onnx", b"\x01" * 1024)
-        statuses["ro_activate"] = http.post("/checkpoints/a.onnx/activate", headers=auth()).status_code
+        statuses["ro_activate"] = http.post(
+            "/checkpoints/a.onnx/activate", headers=auth()
+        ).status_code
         statuses["ro_list"] = http.get("/checkpoints").status_code
         assert _serving(robot_session)
         disk.healthy()

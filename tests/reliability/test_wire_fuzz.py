@@ -38,8 +38,8 @@ from protocol.session import ZenohConfig, open_session
 from robot_client.plan_buffer import Plan, PlanBuffer, Verdict
 from tests.conftest import free_tcp_port
 from tests.reliability.conftest import ServerProcess
+from tests.reliability.stream_process import StreamProcess
 from tests.reliability.support import (
-    StreamProcess,
     make_request,
     metric_value,
     query,
@@ -183,7 +183,9 @@ def test_malformed_msgpack(live: Live) -> None:
 
 def test_wrong_versions(live: Live) -> None:
     for version in (0, 2, 99, -1, 2**32, 2**64 - 1, -(2**63), "1", 1.0, True, None, [1], b"\x01"):
-        live.check("version", with_field(version=version), {"unsupported_version"}, label=repr(version))
+        live.check(
+            "version", with_field(version=version), {"unsupported_version"}, label=repr(version)
+        )
     body = valid_map()
     del body["version"]
     live.check("version", pack(body), {"unsupported_version"}, label="missing")
@@ -219,13 +221,17 @@ def test_wrong_kinds_fields_and_types(live: Live) -> None:
 
 def test_wrong_shapes_and_dtypes(live: Live) -> None:
     for dtype in ("<f8", ">f4", "f4", "<i4", "float32", "", None, 4, b"<f4", "<f2"):
-        live.check("shape_dtype", with_array("states", dtype=dtype), {"bad_dtype"}, label=repr(dtype))
+        live.check(
+            "shape_dtype", with_array("states", dtype=dtype), {"bad_dtype"}, label=repr(dtype)
+        )
     bad_shapes: list[Any] = [
         [H, 29], [H, 31], [H + 1, 30], [0, 30], [65, 30], [-1, 30], [H], [H, 30, 1], [],
         "8,30", [8.0, 30], [True, 30], [2**62, 30], [H, -30], None,
     ]  # fmt: skip
     for shape in bad_shapes:
-        live.check("shape_dtype", with_array("states", shape=shape), {"bad_shape"}, label=repr(shape))
+        live.check(
+            "shape_dtype", with_array("states", shape=shape), {"bad_shape"}, label=repr(shape)
+        )
     for data in (b"", b"\x00" * (4 * H * 30 - 1), b"\x00" * (4 * H * 30 + 4), "x" * 960, None, 0):
         live.check("shape_dtype", with_array("goals", data=data), {"bad_shape"})
     for array in ([0.0] * 30, b"\x00" * 960, None, 3.0, {"dtype": "<f4", "shape": [H, 30]}):
@@ -245,7 +251,9 @@ def test_nan_and_inf(live: Live) -> None:
             for index in (0, -1):
                 request = make_request(FUZZ_ID, 9)
                 getattr(request, name).reshape(-1)[index] = bad
-                live.check("nan_inf", encode(request), {"not_finite"}, label=f"{name}[{index}]={bad}")
+                live.check(
+                    "nan_inf", encode(request), {"not_finite"}, label=f"{name}[{index}]={bad}"
+                )
     for name in ("sent_at", "deadline"):
         for bad in (math.nan, math.inf, -math.inf):
             live.check("nan_inf", with_field(**{name: bad}), {"not_finite"}, label=f"{name}={bad}")
@@ -270,11 +278,15 @@ UNICODE_IDS = [
 
 def test_unicode_robot_ids_in_payload_and_key(live: Live) -> None:
     for robot_id in UNICODE_IDS:
-        live.check("unicode_id", with_field(robot_id=robot_id), {"bad_robot_id"}, label=repr(robot_id))
+        live.check(
+            "unicode_id", with_field(robot_id=robot_id), {"bad_robot_id"}, label=repr(robot_id)
+        )
     for robot_id in ("ロボット", "😀", "g\u043e1", "a" * 65, "-x", "x y", "*", "**", "\u202ex"):
         key = f"{KEYS.prefix}/policy/infer/{robot_id}"
         # The payload names a valid robot; the key does not (or is a wildcard).
-        live.check("unicode_id", with_field(robot_id="fuzz-2"), {"bad_robot_id"}, key=key, label=key)
+        live.check(
+            "unicode_id", with_field(robot_id="fuzz-2"), {"bad_robot_id"}, key=key, label=key
+        )
     # A valid key for another robot than the payload's: refused, so no robot can ask as another.
     live.check("unicode_id", with_field(robot_id="fuzz-2"), {"bad_robot_id"}, label="mismatch")
     # Keys zenoh itself refuses never leave the client.
@@ -360,7 +372,9 @@ def test_replays_and_out_of_order_sequence_numbers(live: Live) -> None:
     replies = [live.check("replay", payload, label="replay") for _ in range(5)]
     assert all(isinstance(r, InferenceReply) and (r.seq, r.tick) == (100, 200) for r in replies)
     for seq in (50, 49, 10, 51, 1):  # out of order
-        reply = live.check("replay", encode(make_request(FUZZ_ID, seq, tick=seq)), label=f"seq {seq}")
+        reply = live.check(
+            "replay", encode(make_request(FUZZ_ID, seq, tick=seq)), label=f"seq {seq}"
+        )
         assert isinstance(reply, InferenceReply) and (reply.seq, reply.tick) == (seq, seq)
     expired = make_request(FUZZ_ID, 101, deadline_s=-0.5)  # a replay of an old, expired request
     live.check("replay", encode(expired), {"deadline_expired"}, label="expired")

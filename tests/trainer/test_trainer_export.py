@@ -81,10 +81,15 @@ def test_metadata_complete_and_weights_in_one_file(tmp_path) -> None:
     assert len(meta["stand_action"]) == 12 and meta["name"] == "m"
 
 
-def test_exported_layers_are_not_merged(tmp_path) -> None:
-    # Identical layers would be deduplicated into shared initializers by the exporter.
-    path = export_random_checkpoint(tmp_path / "m.onnx", "tiny")
-    n_params = sum(p.numel() for p in random_policy("tiny").network.parameters())
+@pytest.mark.parametrize("graph", ["traced", "fused"])
+def test_exported_layers_are_not_merged(tmp_path, graph: str) -> None:
+    # Identical layers would be deduplicated into shared initializers by the exporter. The fused
+    # graph precomputes the timestep MLP into per-step constants, so its weights are not carried.
+    path = export_random_checkpoint(tmp_path / "m.onnx", "tiny", graph=graph)
+    network = random_policy("tiny").network
+    n_params = sum(p.numel() for p in network.parameters())
+    if graph == "fused":
+        n_params -= sum(p.numel() for p in network.time_encoder.parameters())
     n_init = sum(int(np.prod(t.dims)) for t in onnx.load(str(path)).graph.initializer)
     assert n_init >= 0.9 * n_params
 

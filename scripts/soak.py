@@ -1,0 +1,231 @@
+"""Soak: N simulated robots streaming inference requests at 50 Hz against one `diffuseloco serve`
+process for M minutes; samples the server's RSS, counts errors and misses, and checks p99.
+
+    .venv/bin/python -m scripts.soak --minutes 10                   # 16 streams, tiny random ckpt
+    .venv/bin/python -m scripts.soak --minutes 3 --streams 16 --checkpoint runs/x/model.onnx \\
+        --json runs/soak/soak.json
+
+Run from the repository root (`-m`, so `tests.reliability.support`, the suite's load generator,
+imports). Every window (default 30 s) prints one row: requests, OK replies, error replies by code,
+misses (no OK reply within the 20 ms deadline), duplicates, p50/p99/max round trip, server RSS.
+The verdict at the end: no error replies, no duplicates or lost requests, p99 within the deadline,
+and RSS growth from the end of the first window to the end under `--max-growth-mb`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import logging
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from protocol import KeySpace
+from protocol.session import ZenohConfig, open_session
+from tests.reliability.support import RequestStream, percentiles, wait_for_server
+
+logger = logging.getLogger("soak")
+REPO = Path(__file__).resolve().parents[1]
+TOKEN = "soak-token-0123456789"
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def rss_mb(pid: int) -> float:
+    """Resident set size of `pid` in MiB (Linux /proc)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def start_server(ckpt_dir: Path, endpoint: str, http_port: int, log: Path, extra: list[str]) -> Any:
+    args = [
+        sys.executable, "-m", "diffuseloco_cli.main", "serve",
+        "--checkpoint-dir", str(ckpt_dir), "--checkpoint", "soak.onnx",
+        "--http-port", str(http_port), "--zenoh-listen", endpoint, "--server-id", "srv-soak",
+        *extra,
+    ]  # fmt: skip
+    env = {**os.environ, "DIFFUSELOCO_API_TOKEN": TOKEN}
+    with log.open("ab") as out:
+        proc = subprocess.Popen(args, cwd=REPO, env=env, stdout=out, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"server exited with {proc.returncode}; see {log}")
+        with contextlib.suppress(httpx.HTTPError):
+            if httpx.get(f"http://127.0.0.1:{http_port}/ready", timeout=1).status_code == 200:
+                return proc
+        time.sleep(0.2)
+    proc.kill()
+    raise TimeoutError(f"server not ready; see {log}")
+
+
+def window_row(t: float, streams: list[RequestStream], pid: int) -> dict[str, Any]:
+    parts = [s.stats(take_finished=True) for s in streams]
+    errors: dict[str, int] = {}
+    for p in parts:
+        for code, n in p.errors.items():
+            errors[code] = errors.get(code, 0) + n
+    latencies = [v for p in parts for v in p.latencies]
+    return {
+        "t_s": round(t, 1),
+        "sent": sum(p.sent for p in parts),
+        "ok": sum(p.ok for p in parts),
+        "errors": errors,
+        "misses": sum(p.misses for p in parts),
+        "no_answer": sum(p.no_answer for p in parts),
+        "duplicates": sum(p.duplicates for p in parts),
+        "mismatched": sum(p.mismatched for p in parts),
+        "latency_ms": percentiles(latencies),
+        "server_rss_mb": round(rss_mb(pid), 1),
+        "_latencies": latencies,
+    }
+
+
+def format_table(rows: list[dict[str, Any]]) -> str:
+    head = f"{'t (s)':>7} {'sent':>7} {'ok':>7} {'errors':>8} {'misses':>7} {'dup':>4} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'RSS MiB':>8}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lat = r["latency_ms"]
+        lines.append(
+            f"{r['t_s']:>7.1f} {r['sent']:>7} {r['ok']:>7} {sum(r['errors'].values()):>8} "
+            f"{r['misses']:>7} {r['duplicates']:>4} {lat.get('p50', 0):>7.2f} "
+            f"{lat.get('p99', 0):>7.2f} {lat.get('max', 0):>7.2f} {r['server_rss_mb']:>8.1f}"
+        )
+    return "\n".join(lines)
+
+
+def soak(args: argparse.Namespace) -> dict[str, Any]:
+    work = Path(tempfile.mkdtemp(prefix="soak-"))
+    ckpt_dir = work / "checkpoints"
+    ckpt_dir.mkdir()
+    if args.checkpoint:
+        shutil.copy(args.checkpoint, ckpt_dir / "soak.onnx")
+    else:
+        from trainer.export import export_random_checkpoint
+
+        export_random_checkpoint(ckpt_dir / "soak.onnx", config="tiny")
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    log = work / "server.log"
+    server = start_server(ckpt_dir, endpoint, _free_port(), log, args.server_arg)
+    rows: list[dict[str, Any]] = []
+    try:
+        with open_session(ZenohConfig(mode="peer", connect=(endpoint,))) as session:
+            keys = KeySpace()
+            wait_for_server(session, keys, history=args.history)
+            streams = [
+                RequestStream(session, keys, f"soak-{i}", rate_hz=args.rate, history=args.history)
+                for i in range(args.streams)
+            ]
+            for i, stream in enumerate(streams):
+                stream.start()
+                time.sleep(1.0 / args.rate / args.streams * (i > 0))
+            started = time.monotonic()
+            end = started + args.minutes * 60.0
+            while time.monotonic() < end:
+                time.sleep(min(args.window, max(0.0, end - time.monotonic())))
+                rows.append(window_row(time.monotonic() - started, streams, server.pid))
+                print(format_table(rows[-1:]).splitlines()[-1], flush=True)
+            for stream in streams:
+                stream.stop()
+            rows.append(window_row(time.monotonic() - started, streams, server.pid))  # stragglers
+        alive = server.poll() is None
+    finally:
+        server.send_signal(signal.SIGTERM)
+        try:
+            server.wait(20)
+        except subprocess.TimeoutExpired:
+            server.kill()
+    all_lat = [v for r in rows for v in r.pop("_latencies")]
+    total = {
+        k: sum(r[k] for r in rows)
+        for k in ("sent", "ok", "misses", "no_answer", "duplicates", "mismatched")
+    }
+    errors: dict[str, int] = {}
+    for r in rows:
+        for code, n in r["errors"].items():
+            errors[code] = errors.get(code, 0) + n
+    rss_after_first = rows[0]["server_rss_mb"] if rows else float("nan")
+    rss_end = rows[-1]["server_rss_mb"] if rows else float("nan")
+    growth = round(rss_end - rss_after_first, 1)
+    p99 = percentiles(all_lat).get("p99", float("inf"))
+    deadline_ms = 1e3 / args.rate
+    checks = {
+        "server_alive": alive,
+        "no_error_replies": not errors,
+        "nothing_lost_or_twice": total["no_answer"] == 0
+        and total["duplicates"] == 0
+        and total["mismatched"] == 0,
+        "p99_within_deadline": p99 <= deadline_ms,
+        "memory_flat": growth <= args.max_growth_mb,
+    }
+    result = {
+        "config": {k: v for k, v in vars(args).items() if k != "json"},
+        "offered_per_s": args.streams * args.rate,
+        "total": total,
+        "errors": errors,
+        "latency_ms": percentiles(all_lat),
+        "deadline_ms": deadline_ms,
+        "server_rss_mb": {"after_first_window": rss_after_first, "end": rss_end, "growth": growth},
+        "checks": checks,
+        "passed": all(checks.values()),
+        "windows": rows,
+        "server_log": str(log),
+    }
+    print()
+    print(format_table(rows))
+    print(
+        f"\n{total['sent']} requests ({args.streams} streams × {args.rate:g} Hz × "
+        f"{args.minutes:g} min): ok {total['ok']}, errors {errors or 0}, misses {total['misses']} "
+        f"({100 * total['misses'] / max(1, total['sent']):.3f} %), duplicates {total['duplicates']}, "
+        f"p99 {p99:.2f} ms (deadline {deadline_ms:.0f} ms), RSS {rss_after_first:.1f} -> "
+        f"{rss_end:.1f} MiB ({growth:+.1f})"
+    )
+    print("checks:", ", ".join(f"{k} {'ok' if v else 'FAILED'}" for k, v in checks.items()))
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--minutes", type=float, default=10.0)
+    parser.add_argument("--streams", type=int, default=16)
+    parser.add_argument("--rate", type=float, default=50.0, help="requests per second per stream")
+    parser.add_argument("--history", type=int, default=8, help="h of the checkpoint")
+    parser.add_argument("--window", type=float, default=30.0, help="seconds per table row")
+    parser.add_argument("--checkpoint", help="an .onnx to serve (default: a random tiny one)")
+    parser.add_argument("--max-growth-mb", type=float, default=20.0)
+    parser.add_argument("--json", default="runs/soak/soak.json")
+    parser.add_argument(
+        "--server-arg", action="append", default=[], help="extra `diffuseloco serve` flag (repeat)"
+    )
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=os.environ.get("DIFFUSELOCO_LOG_LEVEL", "WARNING"))
+    result = soak(args)
+    path = Path(args.json)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=2))
+    print(f"wrote {path}")
+    return 0 if result["passed"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

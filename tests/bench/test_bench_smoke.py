@@ -1,0 +1,86 @@
+"""Smoke tests of the bench scripts: they run with tiny settings and write the documented JSON.
+
+Correctness only (layout, finite numbers, exact variants exact); no timing assertions.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+RESULT_KEYS = {"model", "variant", "median_ms", "p99_ms", "speedup_vs_eager", "max_abs_diff"}
+
+
+def _run(script: str, *args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(ROOT / "bench" / script), *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
+
+
+def test_inference_json_layout(tmp_path: Path) -> None:
+    out = tmp_path / "inference.json"
+    variants = "pytorch-eager,onnx-traced,fused[contrib/contrib/add],product,product-int8w"
+    proc = _run(
+        "inference.py",
+        *("--models", "tiny", "--calls", "20", "--warmup", "2", "--rounds", "1"),
+        *("--variants", variants, "--json", str(out)),
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    data = json.loads(out.read_text())
+    assert {"results", "machine", "roofline"} <= set(data)
+    rows = {r["variant"]: r for r in data["results"]}
+    assert set(rows) == set(variants.split(","))
+    for row in rows.values():
+        assert set(row) >= RESULT_KEYS and row["model"] == "tiny"
+        assert all(
+            math.isfinite(row[k]) and row[k] >= 0 for k in RESULT_KEYS - {"model", "variant"}
+        )
+        assert row["p99_ms"] >= row["median_ms"] > 0
+    assert rows["pytorch-eager"]["speedup_vs_eager"] == 1.0
+    for exact in ("onnx-traced", "fused[contrib/contrib/add]", "product"):
+        assert rows[exact]["max_abs_diff"] < 1e-4 and not rows[exact]["lossy"]
+    assert rows["product-int8w"]["lossy"]
+    assert data["machine"]["cores"] >= 1 and "cpu" in data["machine"]
+    assert data["roofline"]["tiny"]["flops_per_call"] > 0
+    assert "| product |" in proc.stdout
+
+
+def test_gpu_skips_cleanly_without_a_gpu(tmp_path: Path) -> None:
+    import onnxruntime as ort
+
+    if "CUDAExecutionProvider" in ort.get_available_providers():
+        pytest.skip("a CUDA build of onnxruntime is installed; the skip path is not taken")
+    out = tmp_path / "gpu.json"
+    proc = _run("gpu.py", "--json", str(out), timeout=60)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "skipped" in json.loads(out.read_text())
+
+
+def test_roofline_arithmetic_counts() -> None:
+    from trainer.config import get_config
+
+    spec = importlib.util.spec_from_file_location("bench_roofline", ROOT / "bench" / "roofline.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    arithmetic = module.arithmetic
+
+    walk = arithmetic(get_config("walk").model)
+    d, layers = 128, 6
+    per_layer = 6 * d * d + 2 * d * 4 * d  # qkv (3d²) + 3 projections + FFN
+    assert walk["weight_bytes_per_step"] == 4 * (layers * per_layer + 2 * 12 * d)
+    assert (
+        walk["steps"] == 10 and walk["flops_per_call"] > 2 * 4 * walk["weight_bytes_per_step"] / 4
+    )
+    assert arithmetic(get_config("walk/tf-rhc").model)["steps"] == 1
