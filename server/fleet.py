@@ -9,9 +9,14 @@ telemetry events are throttled per robot.
 from __future__ import annotations
 
 import collections
+import json
+import logging
+import os
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -103,13 +108,61 @@ class EventSubscription:
         return events
 
 
-class Fleet:
-    """Robots seen, goals sent, and the event fan-out."""
+logger = logging.getLogger(__name__)
 
-    def __init__(self) -> None:
+
+class Fleet:
+    """Robots seen, goals sent, and the event fan-out.
+
+    With `goals_path`, the last goal per robot is written there (atomically) on every change and
+    read back at start-up, so a restarted server still knows the goals it set and continues their
+    sequence numbers. A failed write is logged and the goal still goes out: robots come first.
+    """
+
+    def __init__(self, goals_path: Path | None = None) -> None:
         self._lock = threading.Lock()
         self._robots: dict[str, RobotRecord] = {}
         self._subscribers: set[EventSubscription] = set()
+        self._goals_path = goals_path
+        if goals_path is not None:
+            self._load_goals(goals_path)
+
+    def _load_goals(self, path: Path) -> None:
+        try:
+            saved = json.loads(path.read_text())
+        except FileNotFoundError:
+            return
+        except (OSError, ValueError) as exc:
+            logger.warning("ignoring unreadable goals file %s: %s", path, exc)
+            return
+        if not isinstance(saved, dict):
+            logger.warning("ignoring goals file %s: not a JSON object", path)
+            return
+        for robot_id, goal in list(saved.items())[:MAX_ROBOTS]:
+            if isinstance(goal, dict) and {"vx", "yaw_rate", "height", "seq"} <= set(goal):
+                rec = self._record(str(robot_id))
+                if rec is not None:
+                    rec.goal = goal
+
+    def _save_goals(self) -> None:
+        """Atomic write of every robot's last goal (temp file, fsync, rename). Lock held."""
+        path = self._goals_path
+        if path is None:
+            return
+        goals = {rid: rec.goal for rid, rec in self._robots.items() if rec.goal is not None}
+        try:
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".goals-", suffix=".part")
+            try:
+                with os.fdopen(fd, "w") as fh:
+                    json.dump(goals, fh)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+                os.replace(tmp, path)
+            except BaseException:
+                Path(tmp).unlink(missing_ok=True)
+                raise
+        except OSError as exc:
+            logger.warning("could not persist goals to %s: %s", path, exc)
 
     def _record(self, robot_id: str) -> RobotRecord | None:
         rec = self._robots.get(robot_id)
@@ -150,6 +203,7 @@ class Fleet:
             rec = self._record(goal.robot_id)
             if rec is not None:
                 rec.goal = data
+                self._save_goals()
         self.publish("goal", data)
 
     # Readers --------------------------------------------------------------------------------

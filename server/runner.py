@@ -22,6 +22,7 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 
 import uvicorn
 
@@ -36,6 +37,8 @@ from server.inference_service import InferenceService
 from server.metrics import ServerMetrics
 
 logger = logging.getLogger(__name__)
+
+GOALS_FILE = "GOALS.json"
 STARTUP_TIMEOUT_S = 30.0
 
 
@@ -91,7 +94,9 @@ def build_registry(
 @contextmanager
 def start_server(settings: ServerSettings) -> Iterator[RunningServer]:
     """Run the server for the duration of the `with` block. Raises ServerError on a bad start."""
-    metrics, fleet = ServerMetrics(), Fleet()
+    metrics = ServerMetrics()
+    # Goals live beside the checkpoints' ACTIVE record: both are the server's state to survive.
+    fleet = Fleet(goals_path=Path(settings.checkpoint_dir) / GOALS_FILE)
     registry = build_registry(settings, fleet, metrics)
     with open_session(settings.zenoh()) as session:
         service = InferenceService(

@@ -62,10 +62,11 @@ def test_server_sigkill_and_restart(server_process: Any, zenoh_endpoint: str, re
     assert status["active_checkpoint"]["name"] == "b.onnx"
     assert status["active_checkpoint"]["checkpoint_id"] == b_id
     assert summary.checkpoint_ids[-1] == b_id
-    # The robot kept its goal through the crash; the server forgets goals it published (memory
-    # only), so after a restart GET /robots/go1/goal is 404 until the next PUT.
+    # The robot kept its goal through the crash, and the restarted server still knows it
+    # (persisted beside the checkpoints' ACTIVE record).
     assert [round(float(g), 3) for g in summary.records[-1].goal] == [0.4, 0.1, 0.27]
-    assert goal_after.status_code == 404
+    assert goal_after.status_code == 200, goal_after.text
+    assert [goal_after.json()[k] for k in ("vx", "yaw_rate", "height")] == [0.4, 0.1, 0.27]
     report.add(
         "fault_server_sigkill",
         **audit.as_dict(),

@@ -335,3 +335,25 @@ def test_liveliness_token_per_server(server: RunningServer, robot_session: Any) 
         }
 
     assert wait_until(lambda: KEYS.server_alive("srv-test") in alive())
+
+
+def test_goals_survive_restart(
+    server_factory: Callable[..., RunningServer], ckpt_dir: Path
+) -> None:
+    first = server_factory()
+    with client(first) as http:
+        assert http.put("/robots/go1/goal", json=GOAL, headers=auth()).status_code == 200
+        assert http.put("/robots/go1/goal", json=GOAL, headers=auth()).json()["seq"] == 2
+    second = server_factory(zenoh_listen="", server_id="srv-second")  # same directory
+    with client(second) as http:
+        got = http.get("/robots/go1/goal").json()
+        assert {k: got[k] for k in GOAL} == GOAL and got["seq"] == 2
+        assert http.put("/robots/go1/goal", json=GOAL, headers=auth()).json()["seq"] == 3
+
+
+def test_unreadable_goals_file_is_ignored(tmp_path: Path) -> None:
+    from server.fleet import Fleet
+
+    path = tmp_path / "GOALS.json"
+    path.write_text("{not json")
+    assert Fleet(goals_path=path).goal_of("go1") is None
