@@ -18,7 +18,8 @@ function from the policy's weights:
 - tokens travel as a 2-D (B·n, d) matrix, so every linear layer is one `Gemm` with its bias;
   attention is ORT's contrib `Attention` (causal self-attention with its QKV projection) and
   `MultiHeadAttention`, or batched MatMul + Softmax (`FusionOptions`); broadcast Mul + ReduceSum
-  attention was tried and measured slower at batch 1 and 32;
+  and per-robot block-diagonal (all heads in one MatMul) attention were tried and were no faster
+  at batch 1, 8, 32 or 64;
   residual + LayerNorm is `Add` + `LayerNormalization` (the contrib `SkipLayerNormalization`
   measured slower on one core).
 
