@@ -4,9 +4,10 @@
     .venv/bin/python bench/inference.py --models tiny --calls 20 --rounds 1   # smoke
 
 One control step = one call of the policy: the condition encoders and all S denoising steps.
-Models: `walk` and `five-skill` (untrained, `trainer.export.random_policy`, seed 0) and `shipped`
-(the trained run behind checkpoints/go1_walk.onnx: `--shipped-run`, default runs/go1_walk if it
-holds last.pt, else runs/smoke-small); any config name (e.g. `tiny`) works too. Variants:
+Models: `walk` and `five-skill` (untrained, `trainer.export.random_policy`, seed 0), `shipped`
+(runs/go1_walk, the run behind checkpoints/go1_walk.onnx; `--shipped-run` overrides) and
+`shipped-ddpm` (runs/go1_walk_ddpm behind checkpoints/go1_walk_ddpm.onnx); any config name (e.g.
+`tiny`) or `run:DIR` works too. Variants:
 
 - pytorch-eager (the baseline): `DiffusionPolicy.sample` in eval mode under `inference_mode`,
   torch.set_num_threads(1) — the plain sampling loop (it computes the memory K/V once per call);
@@ -54,9 +55,11 @@ single_thread_env()
 import numpy as np  # noqa: E402
 
 logger = logging.getLogger("bench.inference")
-DEFAULT_MODELS = ("walk", "five-skill", "shipped")
-SHIPPED_RUNS = ("runs/go1_walk", "runs/smoke-small")
-SHIPPED_CHECKPOINT = Path("checkpoints/go1_walk.onnx")
+DEFAULT_MODELS = ("walk", "five-skill", "shipped", "shipped-ddpm")
+SHIPPED = {  # model name -> (training run, the checkpoint file exported from it)
+    "shipped": ("runs/go1_walk", "checkpoints/go1_walk.onnx"),
+    "shipped-ddpm": ("runs/go1_walk_ddpm", "checkpoints/go1_walk_ddpm.onnx"),
+}
 FUSED_FORMS = {  # variant -> FusionOptions fields; the first is the product's form
     "fused[contrib/contrib/add]": ("contrib", "contrib", "add"),
     "fused[contrib/contrib/skip]": ("contrib", "contrib", "skip"),
@@ -76,20 +79,25 @@ class Variant:
 
 # --- models and inputs ------------------------------------------------------------------------
 def load_model(name: str, shipped_run: str | None):
-    """(policy, config, label) for a config name or `shipped`."""
+    """(policy, config, label, checkpoint file or None) for a config name, `shipped`,
+    `shipped-ddpm` or `run:DIR` (any training run directory)."""
     from trainer.config import get_config
     from trainer.export import random_policy
     from trainer.rundir import load_run
 
-    if name != "shipped":
+    if name in SHIPPED:
+        run_dir, checkpoint = SHIPPED[name]
+        run_dir = shipped_run if (shipped_run and name == "shipped") else run_dir
+    elif name.startswith("run:"):
+        run_dir, checkpoint = name[4:], None
+    else:
         cfg = get_config(name)
-        return random_policy(cfg, seed=0), cfg, f"random init, config {name}"
-    candidates = [shipped_run] if shipped_run else list(SHIPPED_RUNS)
-    for run_dir in candidates:
-        if run_dir and (Path(run_dir) / "last.pt").is_file():
-            run = load_run(run_dir)
-            return run.policy.eval(), run.config, f"trained run {run_dir} ({run.config.name})"
-    raise FileNotFoundError(f"no shipped run with last.pt among {candidates}")
+        return random_policy(cfg, seed=0), cfg, f"random init, config {name}", None
+    if not (Path(run_dir) / "last.pt").is_file():
+        raise FileNotFoundError(f"{name}: no {run_dir}/last.pt")
+    run = load_run(run_dir)
+    label = f"trained run {run_dir} ({run.config.name})"
+    return run.policy.eval(), run.config, label, Path(checkpoint) if checkpoint else None
 
 
 def make_feeds(policy, steps: int, count: int, seed: int = 0) -> list[dict[str, np.ndarray]]:
@@ -164,7 +172,7 @@ def torch_variants(policy) -> list[Variant]:
 
 
 def onnx_variants(
-    policy, cfg, workdir: Path, with_lossy: bool, names: set[str] | None, shipped: bool
+    policy, cfg, workdir: Path, with_lossy: bool, names: set[str] | None, checkpoint: Path | None
 ):
     """Every ONNX form; exports go to `workdir`."""
     import onnx
@@ -210,14 +218,14 @@ def onnx_variants(
         )
     if with_lossy:
         out += lossy_variants(onnx.load(str(product)), traced, wanted)
-    if shipped and SHIPPED_CHECKPOINT.is_file() and wanted("checkpoint-file"):
-        on_disk = InferenceEngine.from_path(SHIPPED_CHECKPOINT, EngineConfig())
+    if checkpoint is not None and checkpoint.is_file() and wanted("checkpoint-file"):
+        on_disk = InferenceEngine.from_path(checkpoint, EngineConfig())
         form = on_disk.metadata.get("inference_graph", "traced")
         out.append(
             Variant(
                 "checkpoint-file",
                 lambda f: on_disk.infer(*(f[k] for k in f)),
-                note=f"{SHIPPED_CHECKPOINT} as on disk ({form} graph; may be another run)",
+                note=f"{checkpoint} as on disk ({form} graph)",
             )
         )
     return out
@@ -308,12 +316,12 @@ def time_variants(variants: list[Variant], feed, calls: int, warmup: int, rounds
 
 
 def bench_model(name: str, args, workdir: Path) -> tuple[list[dict], dict]:
-    policy, cfg, label = load_model(name, args.shipped_run)
+    policy, cfg, label, checkpoint = load_model(name, args.shipped_run)
     names = set(args.variants.split(",")) if args.variants else None
     variants = [v for v in torch_variants(policy) if names is None or v.name in names]
     if not any(v.name == "pytorch-eager" for v in variants):
         variants = torch_variants(policy)[:1] + variants  # the baseline is always measured
-    variants += onnx_variants(policy, cfg, workdir, not args.no_lossy, names, name == "shipped")
+    variants += onnx_variants(policy, cfg, workdir, not args.no_lossy, names, checkpoint)
     feeds = make_feeds(policy, policy.sampling_steps(), args.check_inputs)
     reference = [variants[0].run(f) for f in feeds]
     diffs = {
