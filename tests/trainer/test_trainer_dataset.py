@@ -88,3 +88,44 @@ def test_dataset_rejects_inconsistent_episode_ends() -> None:
     d = _hand_made()
     with pytest.raises(ValueError, match="episode_ends"):
         LocomotionDataset(d.states, d.actions, d.goals, np.array([4, 6]), d.stand_action)
+
+
+def test_start_windows_are_repeated_and_nothing_else(synthetic_zarr) -> None:
+    from trainer.dataset import WindowSampler, load_zarr
+
+    data = load_zarr(synthetic_zarr)
+    episodes = np.arange(data.num_episodes)
+    plain = WindowSampler(data, episodes, 8, 4)
+    boosted = WindowSampler(data, episodes, 8, 4, start_ticks=5, start_repeats=3)
+    early = int((plain._t <= 5).sum())
+    assert early == 5 * data.num_episodes
+    assert len(boosted) == len(plain) + 3 * early
+    # Every extra window is an exact copy of an early one.
+    extra = boosted.indices(np.arange(len(plain), len(boosted)))
+    assert np.all(boosted._t[len(plain) :] <= 5)
+    first = plain.indices(np.flatnonzero(plain._t <= 5))
+    assert {tuple(r) for r in extra["action"]} == {tuple(r) for r in first["action"]}
+
+
+def test_expert_subset_keeps_whole_episodes(tmp_path) -> None:
+    import zarr
+
+    from tests.trainer.conftest import synthetic_episodes, write_replay_zarr
+    from trainer.dataset import load_zarr
+
+    arrays = synthetic_episodes(num_episodes=4, length=16)
+    path = write_replay_zarr(tmp_path / "two.zarr", arrays)
+    root = zarr.open_group(str(path), mode="r+")
+    root["meta"].create_array("episode_expert", data=np.array([0, 1, 0, 1], dtype=np.int32))
+    root.attrs["expert_names"] = ["trot", "pace"]
+    root.attrs["expert_goal_ranges"] = {
+        "trot": {"vx": [0.0, 0.8], "yaw_rate": [-0.5, 0.5], "height": [0.25, 0.3]},
+        "pace": {"vx": [0.1, 0.6], "yaw_rate": [-0.4, 0.4], "height": [0.25, 0.3]},
+    }
+    subset = load_zarr(path, ("pace",))
+    np.testing.assert_array_equal(subset.episode_ends, [16, 32])
+    np.testing.assert_array_equal(subset.states[:16], arrays["state"][16:32])
+    assert subset.attrs["goal_ranges"]["vx"] == [0.1, 0.6]
+    assert subset.fingerprint.endswith(":pace")
+    with pytest.raises(ValueError, match="not in"):
+        load_zarr(path, ("bound",))
