@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import socket
 import subprocess
 import sys
 import tempfile
@@ -42,6 +41,7 @@ from bench._common import (  # noqa: E402
     markdown_table,
     write_json,
 )
+from robot_client.demo import free_port  # noqa: E402
 
 logger = logging.getLogger("bench.fleet")
 RATE_HZ = 50.0
@@ -54,12 +54,6 @@ CONFIGS: dict[str, dict[str, float]] = {
     "no-batching": {"max_batch": 1, "max_wait_ms": 0.0, "workers": 1},
 }
 PREFIX = "benchfleet"
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def shipped_checkpoint(path: str | None, workdir: Path) -> Path:
@@ -83,7 +77,7 @@ class Server:
 
 
 def start_server(checkpoint: Path, config: dict[str, float], workdir: Path) -> Server:
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     exe = Path(sys.executable).with_name("diffuseloco")
     cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "diffuseloco_cli.main"]
     cmd += [

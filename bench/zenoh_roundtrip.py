@@ -13,19 +13,13 @@ import argparse
 import json
 import multiprocessing as mp
 import os
-import socket
 import time
 
 import numpy as np
 
 from protocol import InferenceReply, InferenceRequest, KeySpace, decode, encode
 from protocol.session import ZenohConfig, open_session
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
+from robot_client.demo import free_port
 
 
 def _responder(endpoint: str, ready: mp.Event, stop: mp.Event) -> None:
@@ -80,7 +74,7 @@ def _summary(samples_ms: list[float]) -> dict[str, float]:
 def main(calls: int, json_path: str | None) -> dict:
     import zenoh
 
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     ready, stop = mp.Event(), mp.Event()
     proc = mp.Process(target=_responder, args=(endpoint, ready, stop), daemon=True)
     proc.start()

@@ -33,15 +33,9 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
 
 COMPOSE_ROUTER_ENDPOINT = "tcp/router:7447"
 STARTUP_S = 90.0
+from robot_client.demo import free_port  # noqa: E402
+
 GOAL = {"vx": 0.5, "yaw_rate": 0.0, "height": 0.27}
-
-
-def free_port() -> int:
-    import socket
-
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def container_env(

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import secrets
-import socket
 import subprocess
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -11,15 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from robot_client.demo import start_server_process, stop_process, wait_ready
+from robot_client.demo import free_port, start_server_process, stop_process, wait_ready
 
 SHIPPED = Path(__file__).resolve().parents[2] / "checkpoints" / "go1_walk.onnx"
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 @dataclass
@@ -61,8 +54,8 @@ def shipped_server(tmp_path) -> Iterator[ServerProcess]:
     server = ServerProcess(
         checkpoint=SHIPPED,
         checkpoint_dir=tmp_path / "ckpts",
-        endpoint=f"tcp/127.0.0.1:{_free_port()}",
-        http_port=_free_port(),
+        endpoint=f"tcp/127.0.0.1:{free_port()}",
+        http_port=free_port(),
         token=secrets.token_urlsafe(16),
     )
     server.start()
