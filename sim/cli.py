@@ -20,6 +20,9 @@ def _collect(args: argparse.Namespace) -> int:
         kwargs["experts"] = tuple(e.strip() for e in args.experts.split(",") if e.strip())
     if args.shard_size:
         kwargs["shard_size"] = args.shard_size
+    if args.episode_time:
+        lo, hi = (float(x) for x in args.episode_time.split(","))
+        kwargs["episode_time"] = (lo, hi)
     cfg = CollectConfig(
         out=args.out, transitions=args.transitions, workers=args.workers, seed=args.seed, **kwargs
     )
@@ -43,6 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--experts", default="", help="comma list, default: all registered gaits")
     p.add_argument("--shard-size", type=int, default=0, help="transitions per resumable shard")
+    p.add_argument(
+        "--episode-time", default="", help="lo,hi s: episode length range (default 10,20)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_collect)
 

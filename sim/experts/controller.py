@@ -83,7 +83,7 @@ class ModelBasedGait:
         self._command: np.ndarray | None = None  # slew-limited (vx, yaw_rate)
 
     def reset(self, truth: TrueState) -> None:
-        self.clock.reset(0.0)
+        self.clock.reset(self.clock.gait.start_phase)
         self._feet_xy = truth.foot_pos_body[:, :2].copy()
         self._liftoff_xy = self._feet_xy.copy()
         self._was_stance = np.ones(4, dtype=bool)

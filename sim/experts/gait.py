@@ -17,6 +17,10 @@ class GaitSpec:
     duty: float  # stance share of a cycle
     step_height: float  # m, swing apex above the stance height
     raibert_gain: float  # s, extra foot placement per m/s of velocity error
+    # Clock phase at reset. Chosen so the first swing starts at tick 0: a start whose first steps
+    # differ clearly from the stand is one a learned policy can reproduce; a start that creeps for
+    # several ticks near the stand pose leaves a cloned policy stuck in the stand (issue 4).
+    start_phase: float = 0.0
 
     def __post_init__(self) -> None:
         if len(self.offsets) != 4 or not all(0.0 <= o < 1.0 for o in self.offsets):
@@ -25,6 +29,8 @@ class GaitSpec:
             raise ValueError(f"`frequency` must be > 0. Got {self.frequency}.")
         if not 0.0 < self.duty < 1.0:
             raise ValueError(f"`duty` must be in (0, 1). Got {self.duty}.")
+        if not 0.0 <= self.start_phase < 1.0:
+            raise ValueError(f"`start_phase` must be in [0, 1). Got {self.start_phase}.")
         if self.step_height < 0.0:
             raise ValueError(f"`step_height` must be >= 0. Got {self.step_height}.")
 
@@ -37,9 +43,10 @@ class GaitSpec:
         return (1.0 - self.duty) / self.frequency
 
 
-TROT = GaitSpec("trot", (0.0, 0.5, 0.5, 0.0), 2.5, 0.6, 0.06, 0.0)
-PACE = GaitSpec("pace", (0.0, 0.5, 0.0, 0.5), 3.0, 0.75, 0.08, 0.03)
-BOUND = GaitSpec("bound", (0.0, 0.0, 0.5, 0.5), 3.0, 0.75, 0.08, 0.0)
+# start_phase = duty − 0.5: the legs with offset 0.5 begin their swing at the first tick.
+TROT = GaitSpec("trot", (0.0, 0.5, 0.5, 0.0), 2.5, 0.6, 0.06, 0.0, start_phase=0.1)
+PACE = GaitSpec("pace", (0.0, 0.5, 0.0, 0.5), 3.0, 0.75, 0.08, 0.03, start_phase=0.25)
+BOUND = GaitSpec("bound", (0.0, 0.0, 0.5, 0.5), 3.0, 0.75, 0.08, 0.0, start_phase=0.25)
 PRONK = GaitSpec("pronk", (0.0, 0.0, 0.0, 0.0), 3.5, 0.8, 0.06, 0.0)
 GAITS: dict[str, GaitSpec] = {g.name: g for g in (TROT, PACE, BOUND, PRONK)}
 

@@ -38,3 +38,17 @@ def test_progress_and_period() -> None:
 def test_gait_spec_validates() -> None:
     with pytest.raises(ValueError, match="duty"):
         GaitSpec("x", (0, 0, 0, 0), 2.0, 1.2, 0.05, 0.0)
+    with pytest.raises(ValueError, match="start_phase"):
+        GaitSpec("x", (0, 0, 0, 0), 2.0, 0.5, 0.05, 0.0, start_phase=1.0)
+
+
+@pytest.mark.parametrize("name", ["trot", "pace", "bound"])
+def test_first_swing_starts_at_the_first_tick(name: str) -> None:
+    """From the start phase, one leg pair is in swing after the first 50 Hz tick: the start leaves
+    the stand at once instead of creeping near it (the stand fixed point of issue 4)."""
+    gait = GAITS[name]
+    clock = PhaseScheduler(gait, gait.start_phase)
+    clock.advance(0.02)
+    swing = ~clock.stance()
+    assert swing.sum() == 2
+    assert np.all(clock.progress()[swing] * gait.swing_time <= 0.02 + 1e-9)  # a fresh swing
