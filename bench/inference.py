@@ -5,8 +5,8 @@
 
 One control step = one call of the policy: the condition encoders and all S denoising steps.
 Models: `walk` and `five-skill` (untrained, `trainer.export.random_policy`, seed 0), `shipped`
-(runs/go1_walk, the run behind checkpoints/go1_walk.onnx; `--shipped-run` overrides) and
-`shipped-ddpm` (runs/go1_walk_ddpm behind checkpoints/go1_walk_ddpm.onnx); any config name (e.g.
+(runs/go1_walk, the DDPM run behind checkpoints/go1_walk.onnx; `--shipped-run` overrides) and
+`shipped-tf-rhc` (runs/go1_walk_tf_rhc behind checkpoints/go1_walk_tf_rhc.onnx); any config name (e.g.
 `tiny`) or `run:DIR` works too. Variants:
 
 - pytorch-eager (the baseline): `DiffusionPolicy.sample` in eval mode under `inference_mode`,
@@ -55,10 +55,10 @@ single_thread_env()
 import numpy as np  # noqa: E402
 
 logger = logging.getLogger("bench.inference")
-DEFAULT_MODELS = ("walk", "five-skill", "shipped", "shipped-ddpm")
+DEFAULT_MODELS = ("walk", "five-skill", "shipped", "shipped-tf-rhc")
 SHIPPED = {  # model name -> (training run, the checkpoint file exported from it)
     "shipped": ("runs/go1_walk", "checkpoints/go1_walk.onnx"),
-    "shipped-ddpm": ("runs/go1_walk_ddpm", "checkpoints/go1_walk_ddpm.onnx"),
+    "shipped-tf-rhc": ("runs/go1_walk_tf_rhc", "checkpoints/go1_walk_tf_rhc.onnx"),
 }
 FUSED_FORMS = {  # variant -> FusionOptions fields; the first is the product's form
     "fused[contrib/contrib/add]": ("contrib", "contrib", "add"),
@@ -80,7 +80,7 @@ class Variant:
 # --- models and inputs ------------------------------------------------------------------------
 def load_model(name: str, shipped_run: str | None):
     """(policy, config, label, checkpoint file or None) for a config name, `shipped`,
-    `shipped-ddpm` or `run:DIR` (any training run directory)."""
+    `shipped-tf-rhc` or `run:DIR` (any training run directory)."""
     from trainer.config import get_config
     from trainer.export import random_policy
     from trainer.rundir import load_run
