@@ -24,6 +24,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -99,6 +100,27 @@ def window_row(t: float, streams: list[RequestStream], pid: int) -> dict[str, An
     }
 
 
+def send_round_robin(streams: list[RequestStream], rate_hz: float, halt: threading.Event) -> None:
+    """Drive every stream from one thread, their sends spread evenly over each period.
+
+    Sixteen sender threads in one Python process contend for the GIL with the reply callbacks,
+    and that contention shows up as latency of the server; real robots are separate processes.
+    Runs until `halt` is set.
+    """
+    slot = 1.0 / rate_hz / len(streams)
+    next_at = time.monotonic()
+    k = 0
+    while not halt.is_set():
+        streams[k % len(streams)].send_one()
+        k += 1
+        next_at += slot
+        delay = next_at - time.monotonic()
+        if delay > 0:
+            halt.wait(delay)
+        elif delay < -5.0 / rate_hz:  # stalled: do not burst to catch up
+            next_at = time.monotonic()
+
+
 def format_table(rows: list[dict[str, Any]]) -> str:
     head = f"{'t (s)':>7} {'sent':>7} {'ok':>7} {'errors':>8} {'misses':>7} {'dup':>4} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'RSS MiB':>8}"
     lines = [head, "-" * len(head)]
@@ -134,15 +156,25 @@ def soak(args: argparse.Namespace) -> dict[str, Any]:
                 RequestStream(session, keys, f"soak-{i}", rate_hz=args.rate, history=args.history)
                 for i in range(args.streams)
             ]
-            for i, stream in enumerate(streams):
-                stream.start()
-                time.sleep(1.0 / args.rate / args.streams * (i > 0))
+            sender, halt = None, threading.Event()
+            if args.sender == "one-thread":
+                sender = threading.Thread(
+                    target=send_round_robin, args=(streams, args.rate, halt), daemon=True
+                )
+                sender.start()
+            else:
+                for i, stream in enumerate(streams):
+                    stream.start()
+                    time.sleep(1.0 / args.rate / args.streams * (i > 0))
             started = time.monotonic()
             end = started + args.minutes * 60.0
             while time.monotonic() < end:
                 time.sleep(min(args.window, max(0.0, end - time.monotonic())))
                 rows.append(window_row(time.monotonic() - started, streams, server.pid))
                 print(format_table(rows[-1:]).splitlines()[-1], flush=True)
+            halt.set()
+            if sender is not None:
+                sender.join(timeout=5.0)
             for stream in streams:
                 stream.stop()
             rows.append(window_row(time.monotonic() - started, streams, server.pid))  # stragglers
@@ -213,6 +245,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--window", type=float, default=30.0, help="seconds per table row")
     parser.add_argument("--checkpoint", help="an .onnx to serve (default: a random tiny one)")
     parser.add_argument("--max-growth-mb", type=float, default=20.0)
+    parser.add_argument(
+        "--sender",
+        choices=("one-thread", "per-stream"),
+        default="one-thread",
+        help="one thread sends for all streams (default), or one thread per stream",
+    )
     parser.add_argument("--json", default="runs/soak/soak.json")
     parser.add_argument(
         "--server-arg", action="append", default=[], help="extra `diffuseloco serve` flag (repeat)"
