@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import json
 import logging
 import os
@@ -148,6 +149,10 @@ def soak(args: argparse.Namespace) -> dict[str, Any]:
     log = work / "server.log"
     server = start_server(ckpt_dir, endpoint, _free_port(), log, args.server_arg)
     rows: list[dict[str, Any]] = []
+    if args.generator_gc == "off":
+        # The generator keeps every record of a window alive; a full collection over them pauses
+        # all its threads, and that pause would be billed to the server as latency.
+        gc.disable()
     try:
         with open_session(ZenohConfig(mode="peer", connect=(endpoint,))) as session:
             keys = KeySpace()
@@ -180,6 +185,7 @@ def soak(args: argparse.Namespace) -> dict[str, Any]:
             rows.append(window_row(time.monotonic() - started, streams, server.pid))  # stragglers
         alive = server.poll() is None
     finally:
+        gc.enable()
         server.send_signal(signal.SIGTERM)
         try:
             server.wait(20)
@@ -250,6 +256,12 @@ def main(argv: list[str] | None = None) -> int:
         choices=("one-thread", "per-stream"),
         default="one-thread",
         help="one thread sends for all streams (default), or one thread per stream",
+    )
+    parser.add_argument(
+        "--generator-gc",
+        choices=("off", "on"),
+        default="off",
+        help="Python's cyclic GC in the load generator process (off by default)",
     )
     parser.add_argument("--json", default="runs/soak/soak.json")
     parser.add_argument(
