@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import gc
+import itertools
 import json
 import logging
 import os
@@ -34,7 +35,7 @@ import httpx
 
 from protocol import KeySpace
 from protocol.session import ZenohConfig, open_session
-from tests.reliability.support import RequestStream, percentiles, wait_for_server
+from tests.reliability.support import RequestStream, percentiles, run_paced, wait_for_server
 
 logger = logging.getLogger("soak")
 REPO = Path(__file__).resolve().parents[1]
@@ -108,18 +109,9 @@ def send_round_robin(streams: list[RequestStream], rate_hz: float, halt: threadi
     and that contention shows up as latency of the server; real robots are separate processes.
     Runs until `halt` is set.
     """
+    turn = itertools.cycle(streams)
     slot = 1.0 / rate_hz / len(streams)
-    next_at = time.monotonic()
-    k = 0
-    while not halt.is_set():
-        streams[k % len(streams)].send_one()
-        k += 1
-        next_at += slot
-        delay = next_at - time.monotonic()
-        if delay > 0:
-            halt.wait(delay)
-        elif delay < -5.0 / rate_hz:  # stalled: do not burst to catch up
-            next_at = time.monotonic()
+    run_paced(slot, halt, lambda: next(turn).send_one(), max_lag=5.0 / rate_hz)
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:

@@ -6,7 +6,7 @@
 
 - `fixed-noise`: the `paper` suite's forward goals with one noise draw held for a whole trial
   (the sampler becomes a deterministic map of the history). A policy whose start is a fixed point
-  at the stand stands in every trial.
+  at the stand stays there, or falls, in most trials.
 - `expert-warmup`: the trot expert drives the first `--warmup` ticks (the policy sees its own
   history being written by the expert), then the checkpoint takes over with per-request noise.
   If the checkpoint walks here but not from the stand, the failure is the start, not the gait.
@@ -48,7 +48,10 @@ def plan(policy: EnginePolicy, history: ProprioHistory, noise: np.ndarray | None
 def probe(
     env: Go1Env, policy: EnginePolicy, goal: np.ndarray, trial: int, warmup: int, fixed: bool
 ) -> dict:
-    """One trial with the rollout's delayed timing; the expert acts for the first `warmup` ticks."""
+    """One trial with the rollout's delayed timing; the expert acts for the first `warmup` ticks.
+
+    Its own loop rather than `sim.evaluation.rollout`: the hand-over from expert to policy inside
+    a trial is a probe's need, not an evaluation's."""
     obs = env.reset(seed=1000 + trial, dynamics=trial_dynamics(0, 0, trial))
     expert = EXPERTS["trot"]()
     expert.reset(env.truth())

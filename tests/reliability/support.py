@@ -132,6 +132,24 @@ def percentiles(values: list[float]) -> dict[str, float]:
     return out
 
 
+def run_paced(
+    period: float, stop: threading.Event, action: Any, max_lag: float | None = None
+) -> None:
+    """Call `action()` every `period` seconds until `stop` is set. After falling behind by more
+    than `max_lag` (default five periods; a loaded machine) the schedule restarts from now instead
+    of bursting to catch up."""
+    max_lag = 5 * period if max_lag is None else max_lag
+    next_at = time.monotonic()
+    while not stop.is_set():
+        action()
+        next_at += period
+        delay = next_at - time.monotonic()
+        if delay > 0:
+            stop.wait(delay)
+        elif delay < -max_lag:
+            next_at = time.monotonic()
+
+
 class RequestStream:
     """A robot-like stream of valid requests at `rate_hz`, each due `deadline_s` after sending."""
 
@@ -198,15 +216,7 @@ class RequestStream:
         return seq
 
     def _run(self) -> None:
-        next_at = time.monotonic()
-        while not self._stop.is_set():
-            self.send_one()
-            next_at += self.period
-            delay = next_at - time.monotonic()
-            if delay > 0:
-                self._stop.wait(delay)
-            elif delay < -5 * self.period:  # stalled (a loaded machine): do not burst to catch up
-                next_at = time.monotonic()
+        run_paced(self.period, self._stop, self.send_one)
 
     def _on_reply(self, seq: int, reply: Any) -> None:
         message = parse_reply(reply)
