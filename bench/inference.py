@@ -19,7 +19,9 @@ Models: `walk` and `five-skill` (untrained, `trainer.export.random_policy`, seed
   (`FusionOptions`: self- and cross-attention kernels, residual-norm form);
 - product: exactly what the server runs — `diffuseloco export`'s default output loaded by
   `server.engine.InferenceEngine` (ORT CPU, intra/inter-op 1) and called through `.infer`;
-- lossy (flagged): the product graph in fp16, with 8-bit / 4-bit weights (MatMulNBits), and
+- product-int8w (lossy): `diffuseloco export --weights int8` (the per-step matrices as 8-bit
+  MatMulNBits, `trainer.onnx_quantize`) through the same engine, a form the server also serves;
+- other lossy variants (flagged): the product graph in fp16 and with 4-bit per-step weights, and
   OpenVINO f32/bf16 on the traced graph when `openvino` is importable.
 
 Each variant is timed in blocks (`--rounds` blocks of calls/rounds calls, each after a warm-up,
@@ -216,6 +218,18 @@ def onnx_variants(
                 note="diffuseloco export → server.engine (fused[contrib/contrib/add])",
             )
         )
+    if with_lossy and wanted("product-int8w"):
+        product_int8 = workdir / "product_int8.onnx"
+        export_policy(policy, product_int8, config=cfg, weights="int8")
+        engine_int8 = InferenceEngine.from_path(product_int8, EngineConfig(providers=("cpu",)))
+        out.append(
+            Variant(
+                "product-int8w",
+                lambda f: engine_int8.infer(*(f[k] for k in f)),
+                lossy=True,
+                note="diffuseloco export --weights int8 → server.engine (MatMulNBits, block 32)",
+            )
+        )
     if with_lossy:
         out += lossy_variants(onnx.load(str(product)), traced, wanted)
     if checkpoint is not None and checkpoint.is_file() and wanted("checkpoint-file"):
@@ -231,26 +245,6 @@ def onnx_variants(
     return out
 
 
-def _gemm_to_matmul(model):
-    """Gemm(x, W, b) -> MatMul + Add, so the weight quantizer sees every weight (a copy)."""
-    import copy
-
-    from onnx import helper
-
-    model = copy.deepcopy(model)
-    nodes = []
-    for node in model.graph.node:
-        if node.op_type == "Gemm" and len(node.input) == 3 and not node.attribute:
-            mid = node.output[0] + "_mm"
-            nodes.append(helper.make_node("MatMul", node.input[:2], [mid]))
-            nodes.append(helper.make_node("Add", [mid, node.input[2]], list(node.output)))
-        else:
-            nodes.append(node)
-    del model.graph.node[:]
-    model.graph.node.extend(nodes)
-    return model
-
-
 def lossy_variants(product_model, traced: Path, wanted) -> list[Variant]:
     out: list[Variant] = []
     if wanted("product-fp16"):
@@ -258,22 +252,12 @@ def lossy_variants(product_model, traced: Path, wanted) -> list[Variant]:
 
         fp16 = convert_float_to_float16(product_model, keep_io_types=True, disable_shape_infer=True)
         out.append(Variant("product-fp16", _ort_session(fp16), lossy=True, note="fp16 weights"))
-    for bits in (8, 4):
-        if not wanted(f"product-int{bits}w"):
-            continue
-        from onnxruntime.quantization.matmul_nbits_quantizer import (
-            DefaultWeightOnlyQuantConfig,
-            MatMulNBitsQuantizer,
-        )
+    if wanted("product-int4w"):
+        from trainer.onnx_quantize import quantize_weights
 
-        logging.getLogger("onnxruntime").setLevel(logging.WARNING)
-        config = DefaultWeightOnlyQuantConfig(
-            block_size=32, is_symmetric=True, accuracy_level=4, bits=bits
-        )
-        quant = MatMulNBitsQuantizer(_gemm_to_matmul(product_model), algo_config=config)
-        quant.process()
-        note = f"MatMulNBits {bits}-bit weights, block 32, int8 compute"
-        out.append(Variant(f"product-int{bits}w", _ort_session(quant.model.model), True, note))
+        note = "MatMulNBits 4-bit per-step weights, block 32, int8 compute"
+        int4 = quantize_weights(product_model, bits=4)
+        out.append(Variant("product-int4w", _ort_session(int4), lossy=True, note=note))
     if wanted("openvino"):
         try:
             import openvino as ov

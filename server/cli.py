@@ -37,6 +37,7 @@ _FLAGS: dict[str, str] = {
     "max_upload_mb": "max_upload_mb",
     "seed": "seed",
     "deadline_slack_ms": "deadline_slack_ms",
+    "realtime_priority": "realtime_priority",
     "zenoh_mode": "zenoh_mode",
     "zenoh_connect": "zenoh_connect",
     "zenoh_listen": "zenoh_listen",
@@ -78,6 +79,11 @@ def register(sub: Any) -> None:
     add("--max-upload-mb", type=float, help="checkpoint upload limit (default 256)")
     add("--seed", type=int, help="base seed of the per-robot noise generators (default 0)")
     add("--deadline-slack-ms", type=float, help="tolerated robot/server clock skew (default 0)")
+    add(
+        "--realtime-priority",
+        type=int,
+        help="run the server under SCHED_FIFO at this priority, 1-99 (needs CAP_SYS_NICE; default 0 = off)",
+    )
     add_zenoh_arguments(parser)
     parser.set_defaults(func=serve)
 

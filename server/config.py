@@ -60,6 +60,9 @@ class ServerSettings(BaseSettings):
     warmup_runs: int = Field(3, ge=0)
     seed: int = 0
     deadline_slack_ms: float = Field(0.0, ge=0.0)
+    realtime_priority: int = Field(
+        0, ge=0, le=99, description="SCHED_FIFO priority of the whole process (0 = off)"
+    )
 
     @field_validator("providers", mode="before")
     @classmethod

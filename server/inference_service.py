@@ -82,6 +82,7 @@ class _Pending:
     key: str
     payload: bytes
     arrived: float  # s, time.monotonic()
+    arrived_wall: float  # s, time.time(): compared with the robot's sent_at and deadline
     answered: bool = False
 
 
@@ -194,6 +195,7 @@ class InferenceService:
             str(query.key_expr),
             b"" if payload is None or too_large else payload.to_bytes(),
             time.monotonic(),
+            time.time(),
         )
         self.metrics.requests.inc()
         if too_large:
@@ -278,11 +280,16 @@ class InferenceService:
                 self._reply_error(item, exc.code, exc.message)
                 continue
             if request.deadline + self.config.deadline_slack_ms / 1e3 < now:
+                # Where the time went tells a robot's operator whether to look at the network
+                # (transit: the robot's sent_at to this host's receipt, clock skew included) or
+                # at this server (queue: receipt to the start of its batch).
                 late_ms = (now - request.deadline) * 1e3
+                transit_ms = (item.arrived_wall - request.sent_at) * 1e3
                 self._reply_error(
                     item,
                     ErrorCode.DEADLINE_EXPIRED,
-                    f"deadline passed {late_ms:.1f} ms ago",
+                    f"deadline passed {late_ms:.1f} ms ago (transit {transit_ms:.1f} ms, "
+                    f"queued {queue_ms:.1f} ms)",
                     request,
                 )
             elif active is None:

@@ -16,6 +16,7 @@ then undeclares the Zenoh entities and closes the session.
 from __future__ import annotations
 
 import logging
+import os
 import signal
 import threading
 import time
@@ -142,13 +143,36 @@ def start_server(settings: ServerSettings) -> Iterator[RunningServer]:
             logger.info("server %s stopped", settings.server_id)
 
 
+def set_realtime_priority(priority: int) -> None:
+    """Put this thread, and every thread it starts from now on, under SCHED_FIFO `priority`.
+
+    Called before the Zenoh session and the workers exist, so that they inherit it: on a shared
+    computer a request then waits for nothing but the machine itself. Raises ServerError when
+    the system refuses (no CAP_SYS_NICE; in a container grant it with `cap_add: [SYS_NICE]`).
+    """
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:  # AttributeError: not Linux
+        raise ServerError(
+            f"could not switch to SCHED_FIFO priority {priority}: {exc} "
+            "(needs root or CAP_SYS_NICE; run without --realtime-priority otherwise)"
+        ) from exc
+    logger.info("running under SCHED_FIFO priority %d", priority)
+
+
 def run_server(
     settings: ServerSettings,
     stop_event: threading.Event | None = None,
     *,
     handle_signals: bool = False,
 ) -> int:
-    """Serve until `stop_event` is set (and on SIGINT/SIGTERM if `handle_signals`). Returns 0."""
+    """Serve until `stop_event` is set (and on SIGINT/SIGTERM if `handle_signals`). Returns 0.
+
+    `settings.realtime_priority` > 0 switches the calling process to SCHED_FIFO first (see
+    `set_realtime_priority`); `start_server` alone never changes scheduling.
+    """
+    if settings.realtime_priority:
+        set_realtime_priority(settings.realtime_priority)
     stop_event = stop_event or threading.Event()
     if handle_signals:
 

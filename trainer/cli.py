@@ -2,6 +2,7 @@
 
 diffuseloco train --data data/smoke.zarr --config small --out runs/small --samples 200000
 diffuseloco export runs/small --out checkpoints/small.onnx [--sampler ddim --steps 5] [--graph traced]
+    [--weights int8]
 """
 
 from __future__ import annotations
@@ -71,7 +72,14 @@ def _export(args: argparse.Namespace) -> int:
     from trainer.export import export_run
 
     out = Path(args.out) if args.out else Path("checkpoints") / f"{Path(args.run_dir).name}.onnx"
-    path = export_run(args.run_dir, out, sampler=args.sampler, steps=args.steps, graph=args.graph)
+    path = export_run(
+        args.run_dir,
+        out,
+        sampler=args.sampler,
+        steps=args.steps,
+        graph=args.graph,
+        weights=args.weights,
+    )
     print(f"wrote {path}")
     return 0
 
@@ -135,5 +143,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=("fused", "traced"),
         default="fused",
         help="fused: few fused ORT nodes per step (default); traced: torch.onnx.export of the loop",
+    )
+    e.add_argument(
+        "--weights",
+        choices=("fp32", "int8"),
+        default="fp32",
+        help="int8: 8-bit per-step weight matrices (fused graph; lossy, check it closed-loop)",
     )
     e.set_defaults(func=_export)

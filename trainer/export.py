@@ -48,6 +48,10 @@ FORMAT_VERSION = 1
 OPSET = 17
 GRAPH_FORMS: tuple[str, ...] = ("fused", "traced")
 FUSED_PARITY_ATOL = 1e-4  # the fused graph must match `policy.sample` this closely (raw units)
+WEIGHT_FORMS: tuple[str, ...] = ("fp32", "int8")
+# 8-bit weights change the actions (the closed-loop suite decides whether that is acceptable);
+# beyond this the quantization itself is broken (rad, raw units).
+INT8_PARITY_ATOL = 0.1
 
 # Used when a run's dataset carried no such attribute, and for random test checkpoints.
 DEFAULT_GOAL_RANGES: dict[str, list[float]] = {
@@ -229,12 +233,15 @@ def export_policy(
     steps: int | None = None,
     name: str | None = None,
     graph: str = "fused",
+    weights: str = "fp32",
 ) -> Path:
     """Write `policy.sample` to `out_path` (single file, opset 17) with its metadata.
 
     `graph`: "fused" (default; falls back to "traced" for a network it does not cover) or
     "traced". A fused graph that differs from `policy.sample` by more than FUSED_PARITY_ATOL
-    raises RuntimeError (nothing is written).
+    raises RuntimeError (nothing is written). `weights`: "fp32" (default) or "int8" (fused graph
+    only: the per-step matrices as 8-bit `MatMulNBits`, see `trainer.onnx_quantize`; lossy, so
+    its parity is recorded, and only a quantization off by more than INT8_PARITY_ATOL raises).
     """
     import onnx
 
@@ -242,13 +249,17 @@ def export_policy(
 
     if graph not in GRAPH_FORMS:
         raise ValueError(f"`graph` must be one of {GRAPH_FORMS}. Got {graph!r}.")
+    if weights not in WEIGHT_FORMS:
+        raise ValueError(f"`weights` must be one of {WEIGHT_FORMS}. Got {weights!r}.")
     out_path = Path(out_path)
     sampler, steps = resolve_sampler(policy, sampler, steps)
     policy = policy.cpu().eval()
     if graph == "fused" and not onnx_optimize.supports(policy):
         logger.warning("the fused graph does not cover this network; exporting the traced graph")
         graph = "traced"
-    extra: dict[str, Any] = {"inference_graph": graph}
+    if weights != "fp32" and graph != "fused":
+        raise ValueError(f"{weights} weights need the fused graph; this export is {graph!r}")
+    extra: dict[str, Any] = {"inference_graph": graph, "weights": weights}
     if graph == "fused":
         model = onnx_optimize.build_fused_model(policy, sampler, steps, opset=OPSET)
         diff = check_parity(model.SerializeToString(), policy, sampler, steps)
@@ -257,6 +268,16 @@ def export_policy(
                 f"fused graph differs from policy.sample by {diff:.2e} > {FUSED_PARITY_ATOL}"
             )
         extra["fused_parity_max_abs"] = diff
+        if weights == "int8":
+            from trainer.onnx_quantize import quantize_weights
+
+            model = quantize_weights(model, bits=8)
+            diff = check_parity(model.SerializeToString(), policy, sampler, steps)
+            if not diff <= INT8_PARITY_ATOL:
+                raise RuntimeError(
+                    f"int8 graph differs from policy.sample by {diff:.3f} > {INT8_PARITY_ATOL}"
+                )
+            extra["weights_parity_max_abs"] = diff
     else:
         model = _traced_model(policy, sampler, steps)
     meta = build_metadata(policy, config, dataset_info or {}, sampler, steps, name or out_path.stem)
@@ -267,7 +288,13 @@ def export_policy(
     onnx.checker.check_model(model)
     atomic_write_bytes(out_path, model.SerializeToString())
     logger.info(
-        "exported %s (%s, %d steps, %s graph) to %s", config.name, sampler, steps, graph, out_path
+        "exported %s (%s, %d steps, %s graph, %s weights) to %s",
+        config.name,
+        sampler,
+        steps,
+        graph,
+        weights,
+        out_path,
     )
     return out_path
 
@@ -278,6 +305,7 @@ def export_run(
     sampler: str | None = None,
     steps: int | None = None,
     graph: str = "fused",
+    weights: str = "fp32",
 ) -> Path:
     """Export the EMA weights of a training run."""
     run = load_run(run_dir)
@@ -290,6 +318,7 @@ def export_run(
         steps=steps,
         name=Path(out_path).stem,
         graph=graph,
+        weights=weights,
     )
 
 
@@ -321,6 +350,7 @@ def export_random_checkpoint(
     steps: int | None = None,
     seed: int = 0,
     graph: str = "fused",
+    weights: str = "fp32",
 ) -> Path:
     """Write a valid, untrained .onnx checkpoint (for server/robot tests; ~1 s for `tiny`)."""
     cfg = get_config(config)
@@ -335,6 +365,7 @@ def export_random_checkpoint(
         steps=steps,
         name=Path(path).stem,
         graph=graph,
+        weights=weights,
     )
 
 

@@ -29,6 +29,8 @@ from protocol import ErrorReply, InferenceReply, InferenceRequest, KeySpace, dec
 from protocol.errors import ProtocolError
 
 CONTROL_PERIOD_S = 0.02  # 50 Hz (DESIGN.md §4)
+SLOW_FRACTION = 0.5  # an OK reply slower than this share of its deadline is kept in `slow`
+MAX_ERROR_MESSAGES = 10  # per stream and stats() call
 REPORT_ENV = "DIFFUSELOCO_RELIABILITY_REPORT"
 DEFAULT_REPORT = Path("runs/reliability/report.json")
 
@@ -116,10 +118,15 @@ class StreamStats:
     checkpoint_ids: list[str] = field(default_factory=list)  # in order of change
     latency_ms: dict[str, float] = field(default_factory=dict)  # OK replies only
     latencies: list[float] = field(default_factory=list, repr=False)
+    # Where the time of slow OK replies went (round trip, server queue, server inference; ms) and
+    # the first error messages: enough to tell a slow server from a slow network or generator.
+    slow: list[tuple[float, float, float]] = field(default_factory=list, repr=False)
+    error_messages: list[tuple[float, str]] = field(default_factory=list)  # (sent, message)
 
     def as_dict(self) -> dict[str, Any]:
         out = asdict(self)
         out.pop("latencies")
+        out.pop("slow")
         return out
 
 
@@ -269,7 +276,10 @@ class RequestStream:
                         stats.mismatched += 1
                         continue
                     stats.ok += 1
-                    stats.latencies.append((at - rec.sent) * 1e3)
+                    round_trip_ms = (at - rec.sent) * 1e3
+                    stats.latencies.append(round_trip_ms)
+                    if round_trip_ms > SLOW_FRACTION * self.deadline_s * 1e3:
+                        stats.slow.append((round_trip_ms, message.queue_ms, message.infer_ms))
                     if at <= rec.deadline:
                         got_ok_in_time = True
                     else:
@@ -281,6 +291,10 @@ class RequestStream:
                         stats.checkpoint_ids.append(message.checkpoint_id)
                 elif isinstance(message, ErrorReply):
                     errors[message.code] += 1
+                    if len(stats.error_messages) < MAX_ERROR_MESSAGES:
+                        stats.error_messages.append(
+                            (rec.sent, f"{message.code}: {message.message}")
+                        )
                     if message.seq not in (None, seq):
                         stats.mismatched += 1
                 else:

@@ -27,3 +27,39 @@ def test_short_soak_loses_nothing(tmp_path, sender: str) -> None:
         == result["total"]["ok"] + sum(result["errors"].values()) + (result["total"]["no_answer"])
     )
     assert {"after_first_window", "end", "growth"} <= set(result["server_rss_mb"])
+
+
+def test_stall_summary_counts_errors_in_flight_during_a_stall() -> None:
+    origin = 1000.0
+    probe = {"policy": "fifo", "started": origin, "late": [[origin + 10.0, 50.0]]}  # 10.00-10.05 s
+    rows = [{"error_sent_s": [9.975, 9.99, 10.03, 10.2]}]  # in flight before, during, after
+    summary = soak.stall_summary({"fifo": probe}, rows, deadline_ms=20.0, origin=origin)["fifo"]
+    assert summary["late_over_5ms"] == 1 and summary["late_over_15ms"] == 1
+    assert summary["worst_ms"] == 50.0
+    assert summary["error_replies_sampled"] == 4
+    assert summary["error_replies_during_a_stall"] == 2  # 9.99 (due 10.01) and 10.03
+
+
+def test_stall_probe_sees_a_process_that_did_not_run() -> None:
+    import sys
+    import threading
+    import time
+
+    from scripts import stall_probe
+
+    stop, found = [False], []
+    probe = threading.Thread(target=lambda: found.extend(stall_probe.probe(5.0, stop)))
+    interval = sys.getswitchinterval()
+    probe.start()
+    try:
+        time.sleep(0.05)
+        sys.setswitchinterval(0.5)  # hold the GIL: the probe cannot wake up while we spin
+        end = time.monotonic() + 0.06
+        while time.monotonic() < end:
+            pass
+    finally:
+        sys.setswitchinterval(interval)
+    time.sleep(0.05)
+    stop[0] = True
+    probe.join(2.0)
+    assert any(ms > 30.0 for _, ms in found), found

@@ -112,3 +112,34 @@ def test_settings_precedence(monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(ValidationError, match="insecure-local"):
         ServerSettings()
     assert ServerSettings(insecure_local=True).api_token is None
+
+
+def test_realtime_priority_applies_or_refuses_clearly() -> None:
+    """In a child process (scheduling is per process): SCHED_FIFO where the system allows it,
+    otherwise a ServerError that says what is missing. Both outcomes are checked for real."""
+    code = (
+        "import os\n"
+        "from server.errors import ServerError\n"
+        "from server.runner import set_realtime_priority\n"
+        "try:\n"
+        "    set_realtime_priority(7)\n"
+        "except ServerError as exc:\n"
+        "    print('refused', exc.reason)\n"
+        "else:\n"
+        "    print('fifo', os.sched_getscheduler(0) == os.SCHED_FIFO, os.sched_getparam(0).sched_priority)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    words = out.stdout.split()
+    if words[0] == "fifo":
+        assert words[1:] == ["True", "7"]
+    else:
+        assert words[0] == "refused" and "CAP_SYS_NICE" in out.stdout
+
+
+def test_realtime_priority_range() -> None:
+    assert ServerSettings(insecure_local=True).realtime_priority == 0
+    with pytest.raises(ValidationError):
+        ServerSettings(insecure_local=True, realtime_priority=100)

@@ -103,3 +103,33 @@ def test_export_run_from_a_training_run(synthetic_zarr, tmp_path) -> None:
     assert meta["dataset_fingerprint"] == "synthetic-test" and meta["sampler"] == "ddim"
     assert meta["pd_gains"] == {"kp": 40.0, "kd": 1.0}
     assert meta["train_config"]["name"] == "tiny"
+
+
+def test_int8_weights_quantize_only_the_per_step_matrices(tmp_path) -> None:
+    from trainer.onnx_quantize import ONCE_PER_CALL_WEIGHTS
+
+    fp32 = onnx.load(str(export_random_checkpoint(tmp_path / "f.onnx", "tiny", seed=1)))
+    path = export_random_checkpoint(tmp_path / "q.onnx", "tiny", seed=1, weights="int8")
+    model = onnx.load(str(path))
+    ops = [n.op_type for n in model.graph.node]
+    assert ops.count("MatMulNBits") > 0 and "Gemm" not in ops
+    # Every per-step matrix is 8-bit; the run-once encoders and memory K/V stay fp32.
+    run_once = [n for n in model.graph.node if n.op_type == "MatMul" and len(n.input) == 2]
+    assert run_once and all(n.input[1].startswith(ONCE_PER_CALL_WEIGHTS) for n in run_once)
+    assert len(model.SerializeToString()) < len(fp32.SerializeToString())
+    meta = read_metadata(path)
+    assert meta["weights"] == "int8" and 0 < meta["weights_parity_max_abs"] < 0.1
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    policy = random_policy("tiny", seed=1)
+    feed = _feed(3, 10)
+    (out,) = sess.run(None, feed)
+    with torch.no_grad():
+        ref = policy.sample(*(torch.from_numpy(feed[k]) for k in ONNX_INPUTS))
+    assert 0 < np.abs(out - ref.numpy()).max() < 0.1  # lossy, but close
+
+
+def test_int8_weights_need_the_fused_graph(tmp_path) -> None:
+    with pytest.raises(ValueError, match="fused graph"):
+        export_random_checkpoint(tmp_path / "q.onnx", "tiny", graph="traced", weights="int8")
+    with pytest.raises(ValueError, match="weights"):
+        export_random_checkpoint(tmp_path / "q.onnx", "tiny", weights="int4")
