@@ -338,6 +338,11 @@ def bench_model(name: str, args, workdir: Path) -> tuple[list[dict], dict]:
     info = {"label": label, "config": cfg.name, "d_model": mc.d_model, "n_layers": mc.n_layers}
     info.update(sampler=mc.sampler, steps=policy.sampling_steps(), horizon=mc.horizon)
     info["params"] = int(sum(p.numel() for p in policy.network.parameters()))
+    product = workdir / "product.onnx"
+    if product.is_file():
+        import onnx
+
+        info["product_nodes"] = len(onnx.load(str(product)).graph.node)
     return rows, info
 
 
@@ -388,7 +393,10 @@ def roofline(models: dict[str, dict], results: list[dict]) -> dict:
     from trainer.config import get_config
 
     cfgs = {name: get_config(info["config"]).model for name, info in models.items()}
-    measured = rf.measure(cfgs)
+    nodes = {
+        name: info["product_nodes"] for name, info in models.items() if "product_nodes" in info
+    }
+    measured = rf.measure(cfgs, nodes)
     print("\n### roofline (batch 1, one thread)\n")
     for name in cfgs:
         product = next(

@@ -12,7 +12,9 @@ reused across steps unless the weights fit in L2).
 Measured here with numpy on one thread: sgemm GFLOP/s (1024³, the peak) and at the model's own
 shape (4 rows), and the read bandwidth of an sgemv streaming a working set the size of the
 model's weights (L2, L3 or DRAM, whichever holds that size). Floors: FLOPs / rate and weight
-bytes / bandwidth; `inference.py` prints them next to the measured product time.
+bytes / bandwidth; `inference.py` prints them next to the measured product time, with a third,
+the dispatch floor: the product graph's node count × what ONNX Runtime spends on a node that
+does almost nothing (a chain of Adds, `ort_node_us`).
 """
 
 from __future__ import annotations
@@ -88,10 +90,45 @@ def stream_gbps(working_set_bytes: float, repeats: int = 5) -> float:
     return a.nbytes / _best(lambda: a @ x, repeats, inner) / 1e9
 
 
-def measure(models: dict[str, object]) -> dict[str, dict]:
-    """Per model: arithmetic + the measured ceilings at that model's sizes."""
+def ort_node_us(width: int, nodes: int = 400, repeats: int = 5) -> float:
+    """ONNX Runtime's cost per node on one thread when the node does almost nothing: a chain
+    of `nodes` Add nodes over a (4, width) tensor, best of `repeats`, minus one 1-node run."""
+    import onnxruntime as ort
+    from onnx import TensorProto, helper
+
+    def session(count: int):
+        x = helper.make_tensor_value_info("x", TensorProto.FLOAT, [4, width])
+        y = helper.make_tensor_value_info(f"t{count}", TensorProto.FLOAT, [4, width])
+        chain = [
+            helper.make_node("Add", [f"t{i}" if i else "x", "x"], [f"t{i + 1}"])
+            for i in range(count)
+        ]
+        model = helper.make_model(
+            helper.make_graph(chain, "chain", [x], [y]), opset_imports=[helper.make_opsetid("", 17)]
+        )
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = opts.inter_op_num_threads = 1
+        # No optimizer: it would fold or fuse the chain, and the point is one kernel per node.
+        opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
+        return ort.InferenceSession(
+            model.SerializeToString(), opts, providers=["CPUExecutionProvider"]
+        )
+
+    feed = {"x": np.ones((4, width), np.float32)}
+    long, short = session(nodes), session(1)
+    t_long = _best(lambda: long.run(None, feed), repeats, 50)
+    t_short = _best(lambda: short.run(None, feed), repeats, 50)
+    return (t_long - t_short) / (nodes - 1) * 1e6
+
+
+def measure(
+    models: dict[str, object], nodes_per_call: dict[str, int] | None = None
+) -> dict[str, dict]:
+    """Per model: arithmetic + the measured ceilings at that model's sizes. With the product
+    graph's node count per model, also a dispatch floor: nodes × ORT's cost of a near-empty node."""
     peak = sgemm_gflops()
     out: dict[str, dict] = {"_machine": {"sgemm_peak_gflops": peak}}
+    nodes_per_call = nodes_per_call or {}
     for name, model_cfg in models.items():
         a = arithmetic(model_cfg)
         d = model_cfg.d_model
@@ -104,6 +141,13 @@ def measure(models: dict[str, object]) -> dict[str, dict]:
             arithmetic_floor_ms=a["flops_per_call"] / peak / 1e6,
             memory_floor_ms=a["weight_bytes_per_call"] / bw / 1e6,
         )
+        if name in nodes_per_call:
+            per_node = ort_node_us(d)
+            a.update(
+                product_nodes=nodes_per_call[name],
+                ort_node_us=per_node,
+                dispatch_floor_ms=nodes_per_call[name] * per_node / 1e3,
+            )
         out[name] = a
     return out
 
@@ -120,8 +164,13 @@ def line(name: str, r: dict, measured_ms: float | None) -> str:
         f"streaming {r['stream_gbps']:.1f} GB/s at that working set → memory floor "
         f"{r['memory_floor_ms']:.2f} ms"
     )
+    if "dispatch_floor_ms" in r:
+        text += (
+            f"; the product graph has {r['product_nodes']} nodes at {r['ort_node_us']:.2f} µs "
+            f"each for ONNX Runtime to dispatch → dispatch floor {r['dispatch_floor_ms']:.2f} ms"
+        )
     if measured_ms is not None:
-        bound = max(r["memory_floor_ms"], r["arithmetic_floor_ms"])
+        bound = max(r["memory_floor_ms"], r["arithmetic_floor_ms"], r.get("dispatch_floor_ms", 0))
         text += (
             f"; measured product {measured_ms:.2f} ms = {measured_ms / r['memory_floor_ms']:.1f}× "
             f"the memory floor, {measured_ms / bound:.1f}× the tighter floor"

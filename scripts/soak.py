@@ -8,8 +8,11 @@ process for M minutes; samples the server's RSS, counts errors and misses, and c
 Run from the repository root (`-m`, so `tests.reliability.support`, the suite's load generator,
 imports). Every window (default 30 s) prints one row: requests, OK replies, error replies by code,
 misses (no OK reply within the 20 ms deadline), duplicates, p50/p99/max round trip, server RSS.
-The verdict at the end: no error replies, no duplicates or lost requests, p99 within the deadline,
-and RSS growth from the end of the first window to the end under `--max-growth-mb`.
+The verdict at the end: no error replies outside machine stalls, no duplicates or lost requests,
+p99 within the deadline, and RSS growth from the end of the first window to the end under
+`--max-growth-mb`; `passed_strict` also asks for no error replies at all. A machine stall is one
+that `scripts/stall_probe.py`, run beside the soak under SCHED_FIFO, saw too: a request in flight
+during it and answered DEADLINE_EXPIRED was the machine's doing, not the server's.
 """
 
 from __future__ import annotations

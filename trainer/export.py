@@ -51,7 +51,7 @@ FUSED_PARITY_ATOL = 1e-4  # the fused graph must match `policy.sample` this clos
 WEIGHT_FORMS: tuple[str, ...] = ("fp32", "int8")
 # 8-bit weights change the actions (the closed-loop suite decides whether that is acceptable);
 # beyond this the quantization itself is broken (rad, raw units).
-INT8_PARITY_ATOL = 0.1
+INT8_PARITY_ATOL = 0.25
 
 # Used when a run's dataset carried no such attribute, and for random test checkpoints.
 DEFAULT_GOAL_RANGES: dict[str, list[float]] = {

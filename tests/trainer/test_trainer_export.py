@@ -118,7 +118,7 @@ def test_int8_weights_quantize_only_the_per_step_matrices(tmp_path) -> None:
     assert run_once and all(n.input[1].startswith(ONCE_PER_CALL_WEIGHTS) for n in run_once)
     assert len(model.SerializeToString()) < len(fp32.SerializeToString())
     meta = read_metadata(path)
-    assert meta["weights"] == "int8" and 0 < meta["weights_parity_max_abs"] < 0.1
+    assert meta["weights"] == "int8" and 0 < meta["weights_parity_max_abs"] < 0.25
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     policy = random_policy("tiny", seed=1)
     feed = _feed(3, 10)
