@@ -1,0 +1,143 @@
+"""Falls when the server dies under a walking robot: the shipped DDPM in real time over Zenoh, the
+server SIGKILLed mid-walk and restarted on the same checkpoint directory, N trials per speed.
+
+    .venv/bin/python -m scripts.fault_walk --speeds 0.3,0.5,0.7 --trials 3 \\
+        --json results/eval/fault_walk.json
+
+Each trial: a fresh `diffuseloco serve` and robot client, the goal set, `--kill-at` seconds of
+walking, SIGKILL, `--down` seconds with no server, a restart (which takes its own seconds to load
+and warm up: the robot sees the whole gap), then walking to `--duration`. Reported per trial:
+falls, ticks per mode, the longest run of fallback ticks, whether the robot was back in POLICY at
+the end. Trial i uses seed i and randomized dynamics (sim.randomization, as the eval suites do).
+The tests/reliability fault suite does the same with untrained checkpoints (where falls
+mean nothing); this is the figure a robot owner asks for.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import secrets
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from protocol.session import ZenohConfig
+from robot_client.config import RobotClientConfig
+from robot_client.demo import _http, free_port, start_server_process, stop_process, wait_ready
+from robot_client.loop import RobotClient
+
+REPO = Path(__file__).resolve().parents[1]
+SHIPPED = REPO / "checkpoints" / "go1_walk.onnx"
+
+
+def longest_fallback(modes: list[str]) -> int:
+    """Longest run of consecutive ticks outside POLICY, after the first POLICY tick."""
+    longest = run = 0
+    started = False
+    for mode in modes:
+        started = started or mode == "policy"
+        if not started:
+            continue
+        run = 0 if mode == "policy" else run + 1
+        longest = max(longest, run)
+    return longest
+
+
+def one_trial(
+    checkpoint: Path, vx: float, seed: int, args: argparse.Namespace, work: Path
+) -> dict[str, Any]:
+    http_port, endpoint, token = free_port(), f"tcp/127.0.0.1:{free_port()}", secrets.token_hex(8)
+    url = f"http://127.0.0.1:{http_port}"
+
+    def start() -> Any:
+        proc = start_server_process(checkpoint, http_port, endpoint, token, str(work))
+        return proc, wait_ready(url, proc, timeout=120.0)
+
+    proc, status = start()
+    meta = status["active_checkpoint"]["metadata"]
+    height = float(meta["default_goal"]["height"])
+    config = RobotClientConfig(
+        robot_id="go1-fault",
+        zenoh=ZenohConfig(connect=(endpoint,)),
+        history=int(meta["history"]),
+        default_goal=(0.0, 0.0, height),
+        startup_wait=30.0,
+        reply_timeout=0.5,
+        seed=seed,
+        randomize=not args.nominal,
+    )
+    result: dict[str, Any] = {}
+    try:
+        with RobotClient(config) as client:
+            goal = {"vx": vx, "yaw_rate": 0.0, "height": height}
+            code, body = _http("PUT", f"{url}/robots/go1-fault/goal", token=token, body=goal)
+            if code != 200:
+                raise RuntimeError(f"goal refused: {code} {body}")
+            runner = threading.Thread(target=lambda: result.update(s=client.run(args.duration)))
+            runner.start()
+            time.sleep(args.kill_at)
+            proc.kill()
+            proc.wait()
+            time.sleep(args.down)
+            restart_began = time.monotonic()
+            proc, _ = start()
+            restart_s = time.monotonic() - restart_began
+            runner.join(timeout=args.duration + 120.0)
+    finally:
+        stop_process(proc)
+    summary = result["s"]
+    modes = [r.mode for r in summary.records]
+    return {
+        "vx": vx,
+        "seed": seed,
+        "falls": summary.falls,
+        "mode_ticks": summary.mode_ticks,
+        "longest_fallback_ticks": longest_fallback(modes),
+        "back_in_policy": bool(modes) and modes[-1] == "policy",
+        "restart_s": round(restart_s, 2),
+        "distance_m": round(summary.distance_m, 2),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--checkpoint", type=Path, default=SHIPPED)
+    parser.add_argument("--speeds", default="0.3,0.5,0.7", help="goal vx values, m/s")
+    parser.add_argument("--trials", type=int, default=3)
+    parser.add_argument("--duration", type=float, default=14.0, help="s of robot time per trial")
+    parser.add_argument("--kill-at", type=float, default=5.0, help="s of walking before SIGKILL")
+    parser.add_argument("--down", type=float, default=1.0, help="s before the restart begins")
+    parser.add_argument(
+        "--nominal",
+        action="store_true",
+        help="nominal dynamics (default: randomized per trial, seed = trial index)",
+    )
+    parser.add_argument("--json", default="results/eval/fault_walk.json")
+    args = parser.parse_args(argv)
+    trials = []
+    for vx in (float(v) for v in args.speeds.split(",") if v):
+        for i in range(args.trials):
+            with tempfile.TemporaryDirectory(prefix="fault-walk-") as work:
+                row = one_trial(args.checkpoint, vx, i, args, Path(work))
+            trials.append(row)
+            print(
+                f"vx {vx:.1f} trial {i}: falls {row['falls']}, modes {row['mode_ticks']}, "
+                f"longest fallback {row['longest_fallback_ticks']} ticks, restart "
+                f"{row['restart_s']} s, back in policy {row['back_in_policy']}",
+                flush=True,
+            )
+    out = {"config": {k: str(v) for k, v in vars(args).items()}, "trials": trials}
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(out, indent=2))
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
