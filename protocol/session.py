@@ -30,6 +30,10 @@ class ZenohConfig:
     config_file: str | None = None
     # Extra `insert_json5` overrides: key path -> JSON value (e.g. {"timestamping/enabled": true}).
     overrides: dict[str, Any] = field(default_factory=dict)
+    # First and longest wait (ms) between attempts to re-open a lost `connect` link. Zenoh's own
+    # defaults (1 s, doubling to 4 s) keep a robot in SAFE for up to 4 s after its server is
+    # back; an attempt costs one TCP SYN. A `config_file` keeps its own `connect/retry`.
+    connect_retry_ms: tuple[int, int] = (100, 500)
 
     def __post_init__(self) -> None:
         if self.mode not in ZENOH_MODES:
@@ -40,6 +44,12 @@ class ZenohConfig:
                     raise ValueError(
                         f"`{name}` endpoints look like 'tcp/127.0.0.1:7447'. Got {endpoint!r}."
                     )
+        first, longest = self.connect_retry_ms
+        if not 0 < first <= longest:
+            raise ValueError(
+                f"`connect_retry_ms` must be (first, longest) with 0 < first <= longest. "
+                f"Got {self.connect_retry_ms!r}."
+            )
         if self.config_file is not None and not os.path.isfile(self.config_file):
             raise ValueError(f"`config_file` does not exist: {self.config_file!r}.")
 
@@ -73,6 +83,10 @@ class ZenohConfig:
         conf.insert_json5("mode", json.dumps(self.mode))
         if self.connect:
             conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+            if not self.config_file:
+                first, longest = self.connect_retry_ms
+                retry = {"period_init_ms": first, "period_max_ms": longest}
+                conf.insert_json5("connect/retry", json.dumps(retry))
         if self.listen:
             conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         conf.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))

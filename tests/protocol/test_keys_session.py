@@ -45,6 +45,21 @@ def test_bad_config_is_refused() -> None:
         ZenohConfig(connect=("127.0.0.1:7447",))
 
 
+def test_lost_connect_links_are_retried_quickly(tmp_path) -> None:
+    import json
+
+    conf = ZenohConfig(connect=("tcp/127.0.0.1:7447",), connect_retry_ms=(50, 400)).to_zenoh()
+    retry = json.loads(conf.get_json("connect"))["retry"]
+    assert (retry["period_init_ms"], retry["period_max_ms"]) == (50, 400)
+    for bad in ((0, 100), (500, 100)):
+        with pytest.raises(ValueError, match="connect_retry_ms"):
+            ZenohConfig(connect_retry_ms=bad)
+    own = tmp_path / "zenoh.json5"
+    own.write_text("{ connect: { retry: { period_init_ms: 2000, period_max_ms: 8000 } } }")
+    conf = ZenohConfig(connect=("tcp/127.0.0.1:7447",), config_file=str(own)).to_zenoh()
+    assert json.loads(conf.get_json("connect"))["retry"]["period_init_ms"] == 2000
+
+
 def _get_with_warmup(session, key: str, payload: bytes, attempts: int = 50) -> list:
     """Right after connecting, routes may not exist yet: retry until a reply arrives."""
     for _ in range(attempts):
