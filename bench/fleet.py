@@ -76,7 +76,9 @@ class Server:
     endpoint: str
 
 
-def start_server(checkpoint: Path, config: dict[str, float], workdir: Path) -> Server:
+def start_server(
+    checkpoint: Path, config: dict[str, float], workdir: Path, extra: tuple[str, ...] = ()
+) -> Server:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     exe = Path(sys.executable).with_name("diffuseloco")
     cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "diffuseloco_cli.main"]
@@ -101,6 +103,7 @@ def start_server(checkpoint: Path, config: dict[str, float], workdir: Path) -> S
         str(int(config["workers"])),
         "--queue-size",
         "512",
+        *extra,
     ]
     log = open(workdir / "server.log", "ab")  # noqa: SIM115 (closed with the process)
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
@@ -311,6 +314,12 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--warmup", type=float, default=1.0, help="s sent before recording")
     parser.add_argument("--checkpoint", default=None)
     parser.add_argument("--json", default=None)
+    parser.add_argument(
+        "--server-arg",
+        action="append",
+        default=[],
+        help="extra `diffuseloco serve` flag, e.g. --server-arg=--realtime-priority=40 (repeat)",
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     machine = machine_info()
@@ -325,7 +334,7 @@ def main(argv: list[str] | None = None) -> dict:
         meta = __import__("json").loads(props.get("diffuseloco", "{}"))
         history = int(meta.get("history", 8))
         for name in [c for c in args.configs.split(",") if c]:
-            server = start_server(checkpoint, CONFIGS[name], workdir)
+            server = start_server(checkpoint, CONFIGS[name], workdir, tuple(args.server_arg))
             try:
                 for robots in sizes:
                     row = drive(server.endpoint, robots, args.duration, args.warmup, history)
@@ -341,6 +350,7 @@ def main(argv: list[str] | None = None) -> dict:
         out = {
             "checkpoint": str(checkpoint),
             "checkpoint_graph": meta.get("inference_graph", "traced"),
+            "server_args": args.server_arg,
             "rate_hz": RATE_HZ,
             "deadline_ms": DEADLINE_S * 1e3,
             "results": rows,
