@@ -90,3 +90,25 @@ def test_roofline_arithmetic_counts() -> None:
         walk["steps"] == 10 and walk["flops_per_call"] > 2 * 4 * walk["weight_bytes_per_step"] / 4
     )
     assert arithmetic(get_config("walk/tf-rhc").model)["steps"] == 1
+
+
+def test_fleet_json_layout(tmp_path: Path) -> None:
+    """A real server process and two fleet sizes, briefly: every request accounted for."""
+    from trainer.export import export_random_checkpoint
+
+    ckpt = export_random_checkpoint(tmp_path / "tiny.onnx", "tiny")
+    out = tmp_path / "fleet.json"
+    proc = _run(
+        "fleet.py",
+        *("--fleet", "1,2", "--duration", "1", "--warmup", "0.5", "--configs", "batch32"),
+        *("--checkpoint", str(ckpt), "--json", str(out)),
+        timeout=180,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    data = json.loads(out.read_text())
+    assert [r["robots"] for r in data["results"]] == [1, 2]
+    for row in data["results"]:
+        assert row["config"] == "batch32" and row["requests"] >= 25 * row["robots"]
+        assert row["replies"] <= row["requests"] and 0.0 <= row["miss_rate"] <= 1.0
+    assert set(data["headline"]) == {"batch32"} and data["server_args"] == []
+    assert "Headline:" in proc.stdout
