@@ -83,14 +83,16 @@ def start_server(ckpt_dir: Path, endpoint: str, http_port: int, log: Path, extra
     raise TimeoutError(f"server not ready; see {log}")
 
 
-def window_row(t: float, streams: list[RequestStream], pid: int, started: float) -> dict[str, Any]:
+def window_row(streams: list[RequestStream], pid: int, started: float) -> dict[str, Any]:
+    """One table row over the queries finished since the last row; times count from `started`."""
+    t = time.monotonic() - started
     parts = [s.stats(take_finished=True) for s in streams]
     errors: dict[str, int] = {}
     for p in parts:
         for code, n in p.errors.items():
             errors[code] = errors.get(code, 0) + n
     latencies = [v for p in parts for v in p.latencies]
-    slow = [t for p in parts for t in p.slow]
+    slow = [entry for p in parts for entry in p.slow]
     return {
         "t_s": round(t, 1),
         "sent": sum(p.sent for p in parts),
@@ -250,7 +252,7 @@ def soak(args: argparse.Namespace) -> dict[str, Any]:
             end = started + args.minutes * 60.0
             while time.monotonic() < end:
                 time.sleep(min(args.window, max(0.0, end - time.monotonic())))
-                rows.append(window_row(time.monotonic() - started, streams, server.pid, started))
+                rows.append(window_row(streams, server.pid, started))
                 print(format_table(rows[-1:]).splitlines()[-1], flush=True)
                 if rows[-1]["slow_ok"]["count"] or rows[-1]["error_samples"]:
                     print(f"        slow OK: {rows[-1]['slow_ok']}", flush=True)
@@ -261,9 +263,7 @@ def soak(args: argparse.Namespace) -> dict[str, Any]:
                 sender.join(timeout=5.0)
             for stream in streams:
                 stream.stop()
-            rows.append(
-                window_row(time.monotonic() - started, streams, server.pid, started)
-            )  # stragglers
+            rows.append(window_row(streams, server.pid, started))  # stragglers
         alive = server.poll() is None
     finally:
         gc.enable()
