@@ -23,6 +23,8 @@ def _collect(args: argparse.Namespace) -> int:
     if args.episode_time:
         lo, hi = (float(x) for x in args.episode_time.split(","))
         kwargs["episode_time"] = (lo, hi)
+    if args.stop_probability is not None:
+        kwargs["stop_probability"] = args.stop_probability
     cfg = CollectConfig(
         out=args.out, transitions=args.transitions, workers=args.workers, seed=args.seed, **kwargs
     )
@@ -37,8 +39,32 @@ def _eval(args: argparse.Namespace) -> int:
     return run_eval(args)
 
 
+def _diagnose_modes(args: argparse.Namespace) -> int:
+    from sim.evaluation.modes import ModeCensusConfig, format_report, plot_report, run_census
+    from sim.evaluation.policies import resolve_policy
+
+    spec = args.checkpoint if ":" in args.checkpoint else f"checkpoint:{args.checkpoint}"
+    cfg = ModeCensusConfig(
+        experts=tuple(e.strip() for e in args.experts.split(",") if e.strip()),
+        resets=args.resets,
+        draws=args.draws,
+        seed=args.seed,
+    )
+    report = run_census(resolve_policy(spec), cfg)
+    report["policy"] = spec
+    print(format_report(report))
+    if args.json:
+        from pathlib import Path
+
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(report))
+    if args.plot:
+        plot_report(report, args.plot)
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add `collect` and `eval` to the `diffuseloco` command line."""
+    """Add `collect`, `eval` and `diagnose` to the `diffuseloco` command line."""
     p = sub.add_parser("collect", help="collect the expert dataset (zarr) on randomized dynamics")
     p.add_argument("--out", required=True, help="output zarr store, e.g. data/go1_1m.zarr")
     p.add_argument("--transitions", type=int, default=1_000_000)
@@ -49,12 +75,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--episode-time", default="", help="lo,hi s: episode length range (default 10,20)"
     )
+    p.add_argument(
+        "--stop-probability",
+        type=float,
+        default=None,
+        help="share of goal segments that are stops (default 0.2); 0: never stop",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_collect)
 
     e = sub.add_parser("eval", help="evaluate a policy or expert on a suite of goals in simulation")
     e.add_argument("--policy", required=True, help="expert:NAME or another registered prefix")
-    e.add_argument("--suite", default="paper")
+    e.add_argument("--suite", default="paper", help="paper, smoke or transitions (goal schedules)")
     e.add_argument("--trials", type=int, default=5)
     e.add_argument("--json", default="", help="write the results JSON here")
     e.add_argument(
@@ -74,4 +106,23 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="zenoh: run checkpoint:PATH through a real server process and the Zenoh client",
     )
     e.add_argument("--duration", type=float, default=20.0, help="s, longest trial")
+    e.add_argument(
+        "--model",
+        default="",
+        help="evaluate on another Go1 MJCF (same joint, actuator, site and geom names)",
+    )
     e.set_defaults(func=_eval)
+
+    d = sub.add_parser("diagnose", help="diagnostics of a trained policy")
+    dsub = d.add_subparsers(dest="diagnostic", metavar="DIAGNOSTIC", required=True)
+    m = dsub.add_parser(
+        "modes", help="census of sampled plans against each expert's own next actions"
+    )
+    m.add_argument("checkpoint", help="an .onnx path, or PREFIX:VALUE as for eval --policy")
+    m.add_argument("--experts", default="trot,pace", help="comma list of reference experts")
+    m.add_argument("--resets", type=int, default=6, help="held-out resets per goal")
+    m.add_argument("--draws", type=int, default=30, help="sampled plans per window")
+    m.add_argument("--seed", type=int, default=0)
+    m.add_argument("--json", default="", help="write the full report here")
+    m.add_argument("--plot", default="", help="write the histogram PNG here")
+    m.set_defaults(func=_diagnose_modes)

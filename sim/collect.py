@@ -50,6 +50,13 @@ class CollectConfig:
     default_height_probability: float = 0.5  # share of goals at the default height
     fall_margin: float = 0.5  # s of data dropped before a fall
     min_episode_time: float = 1.0  # s; shorter (truncated) episodes are dropped
+    # Stops: a goal segment is a stop (vx = yaw_rate = 0) with this probability (never the first
+    # one); the expert comes to a stand. When it stood, the next segment's expert is drawn anew
+    # from `experts` (the same one or another): after a stop the data holds every gait resuming
+    # from the same stand, as at an episode start, so the next gait is not implied by the last.
+    stop_probability: float = 0.2
+    stop_time: tuple[float, float] = (1.0, 3.0)
+    switch_at_stops: bool = True
     ranges: DynamicsRanges = field(default_factory=DynamicsRanges)
 
     def __post_init__(self) -> None:
@@ -66,7 +73,9 @@ class CollectConfig:
             raise ValueError(
                 f"`experts` must name registered experts {sorted(EXPERTS)}. Got {self.experts}."
             )
-        for name in ("episode_time", "goal_interval"):
+        if not 0.0 <= self.stop_probability < 1.0:
+            raise ValueError(f"`stop_probability` must lie in [0, 1). Got {self.stop_probability}.")
+        for name in ("episode_time", "goal_interval", "stop_time"):
             lo, hi = getattr(self, name)
             if not 0.0 < lo <= hi:
                 raise ValueError(f"`{name}` must be (lo, hi) with 0 < lo <= hi. Got {(lo, hi)}.")
@@ -103,21 +112,33 @@ def _sample_goal(rng: np.random.Generator, cfg: CollectConfig, goal_range) -> np
 
 
 def run_episode(
-    env, expert, expert_id: int, rng: np.random.Generator, cfg: CollectConfig, max_ticks: int
+    env, experts: list, expert_id: int, rng: np.random.Generator, cfg: CollectConfig, max_ticks: int
 ):
-    """Roll out one episode; returns (arrays, fell) with the pre-fall margin already dropped."""
+    """Roll out one episode starting with `experts[expert_id]`; returns (arrays, fell, dynamics)
+    with the pre-fall margin already dropped. `arrays["expert_id"]` says who acted at each tick."""
     dynamics = sample_dynamics(rng, cfg.ranges)
     obs = env.reset(seed=int(rng.integers(2**31)), dynamics=dynamics)
+    expert = experts[expert_id]
     expert.reset(env.truth())
     n_ticks = min(max_ticks, round(rng.uniform(*cfg.episode_time) / CONTROL_DT))
     rec = {key: [] for key in DATA_KEYS}
     goal = _sample_goal(rng, cfg, expert.goal_range)
     next_goal = round(rng.uniform(*cfg.goal_interval) / CONTROL_DT)
+    stopped = False
     fell = False
     for tick in range(n_ticks):
         if tick == next_goal:
-            goal = _sample_goal(rng, cfg, expert.goal_range)
-            next_goal += round(rng.uniform(*cfg.goal_interval) / CONTROL_DT)
+            if stopped and cfg.switch_at_stops and getattr(expert, "standing", False):
+                expert_id = int(rng.integers(len(experts)))
+                expert = experts[expert_id]
+                expert.reset(env.truth())
+            stopped = not stopped and rng.random() < cfg.stop_probability
+            if stopped:
+                goal = np.array([0.0, 0.0, DEFAULT_GOAL["height"]])
+                next_goal += round(rng.uniform(*cfg.stop_time) / CONTROL_DT)
+            else:
+                goal = _sample_goal(rng, cfg, expert.goal_range)
+                next_goal += round(rng.uniform(*cfg.goal_interval) / CONTROL_DT)
         truth = env.truth()
         action = expert.act(truth, goal)
         rec["state"].append(obs.state)
@@ -151,16 +172,18 @@ def generate_shard(cfg: CollectConfig, index: int, count: int, progress=None) ->
     dropped, done, reported = 0, 0, 0
     while done < count:
         eid = int(rng.integers(len(experts)))
-        arrays, fell, dynamics = run_episode(env, experts[eid], eid, rng, cfg, count - done)
-        name = cfg.experts[eid]
-        stats[name]["falls"] += int(fell)
+        arrays, fell, dynamics = run_episode(env, experts, eid, rng, cfg, count - done)
+        if fell and len(arrays["expert_id"]):
+            stats[cfg.experts[int(arrays["expert_id"][-1])]]["falls"] += 1
         n = len(arrays["state"])
         if n < min_len and n < count - done:
             dropped += n
             continue
         episodes.append((arrays, eid, dynamics.to_array()))
-        stats[name]["episodes"] += 1
-        stats[name]["transitions"] += n
+        stats[cfg.experts[eid]]["episodes"] += 1
+        ids, counts = np.unique(arrays["expert_id"], return_counts=True)
+        for i, k in zip(ids, counts, strict=True):
+            stats[cfg.experts[int(i)]]["transitions"] += int(k)
         done += n
         if progress is not None:
             progress.put(done - reported)
@@ -259,6 +282,8 @@ def _merge(cfg: CollectConfig, counts: list[int], goal_ranges) -> dict:
         "expert_goal_ranges": {n: goal_ranges[n].as_dict() for n in cfg.experts},
         "default_goal": DEFAULT_GOAL,
         "fingerprint": cfg.fingerprint(),
+        # Experts may change inside an episode (after a stop): meta/episode_expert is the first.
+        "switch_at_stops": bool(cfg.switch_at_stops and cfg.stop_probability > 0),
         "seed": cfg.seed,
         "control_dt": CONTROL_DT,
         "format": "diffuseloco-replay-v1",

@@ -131,6 +131,11 @@ class Go1Env:
         # Nominal model values that per-episode dynamics perturb.
         self._nominal_mass = float(m.body_mass[self._trunk])
         self._nominal_inertia = m.body_inertia[self._trunk].copy()
+        self._leg_dofs = self._qvel_idx
+        self._nominal_damping = m.dof_damping[self._leg_dofs].copy()
+        self._nominal_armature = m.dof_armature[self._leg_dofs].copy()
+        self._nominal_frictionloss = m.dof_frictionloss[self._leg_dofs].copy()
+        self._nominal_foot_timeconst = m.geom_solref[self._foot_geoms, 0].copy()
         self._home_key = m.key("home").id
         self.dynamics = Dynamics.nominal()
         self.kp = self.config.kp
@@ -187,6 +192,15 @@ class Go1Env:
         m.body_mass[self._trunk] = mass
         m.body_inertia[self._trunk] = self._nominal_inertia * (mass / self._nominal_mass)
         m.geom_friction[self._foot_geoms, 0] = dynamics.friction
+        m.dof_damping[self._leg_dofs] = self._nominal_damping * dynamics.joint_damping_scale
+        m.dof_armature[self._leg_dofs] = self._nominal_armature * dynamics.armature_scale
+        m.dof_frictionloss[self._leg_dofs] = (
+            self._nominal_frictionloss * dynamics.frictionloss_scale
+        )
+        # The feet have contact priority, so their solref alone sets the foot-floor contact.
+        m.geom_solref[self._foot_geoms, 0] = (
+            self._nominal_foot_timeconst * dynamics.contact_timeconst_scale
+        )
         mujoco.mj_setConst(m, self.data)
 
     def _advance(self, action: np.ndarray) -> None:

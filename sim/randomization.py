@@ -1,4 +1,8 @@
-"""Per-episode dynamics randomization: gains, payload, friction, base-velocity kicks, sensor noise.
+"""Per-episode dynamics randomization: gains, payload, friction, joint damping, armature, joint
+friction loss, contact softness, base-velocity kicks, sensor noise.
+
+Joint and contact parameters are scales of the MJCF's own values, so the same draw perturbs any Go1
+description (`diffuseloco eval --model MJCF`) around its nominal robot.
 
 The policy never sees these values; the dataset records them per episode for analysis only.
 """
@@ -19,6 +23,10 @@ class Dynamics:
     kd_scale: float = 1.0  # × nominal kd
     payload: float = 0.0  # kg added to the trunk
     friction: float = 0.8  # foot sliding friction coefficient
+    joint_damping_scale: float = 1.0  # × the MJCF's passive joint damping
+    armature_scale: float = 1.0  # × the MJCF's joint armature (reflected rotor inertia)
+    frictionloss_scale: float = 1.0  # × the MJCF's joint dry friction
+    contact_timeconst_scale: float = 1.0  # × the feet's contact time constant (softer ground)
     kick_interval: float = 0.0  # s between base-velocity kicks; 0 disables them
     kick_speed: float = 0.0  # m/s, largest horizontal velocity change of one kick
     noise_joint_pos: float = 0.0  # rad, std of the measured joint positions
@@ -27,7 +35,14 @@ class Dynamics:
     noise_gyro: float = 0.0  # rad/s
 
     def __post_init__(self) -> None:
-        for field in ("kp_scale", "kd_scale", "friction"):
+        for field in (
+            "kp_scale",
+            "kd_scale",
+            "friction",
+            "joint_damping_scale",
+            "armature_scale",
+            "contact_timeconst_scale",
+        ):
             value = getattr(self, field)
             if not value > 0.0:
                 raise ValueError(f"`{field}` must be > 0. Got {value}.")
@@ -64,6 +79,17 @@ class DynamicsRanges:
     gain_scale: tuple[float, float] = (0.8, 1.2)
     payload: tuple[float, float] = (0.0, 1.5)
     friction: tuple[float, float] = (0.4, 1.2)
+    # Go1 passive joint damping is reported from ~0.1 to ~2 N·m·s/rad across descriptions
+    # (Menagerie 0.6 thigh/calf, 1.0 hip; other URDF/MJCF ports up to 2.0): × 0.5–3.5 covers them.
+    joint_damping_scale: tuple[float, float] = (0.5, 3.5)
+    # Reflected rotor inertia, I_rotor × gear²: ≈ 0.01 (hip/thigh, gear 9.1) to ≈ 0.025 kg·m²
+    # (calf, gear 13.8 on the Go1 knee); × 0.5–2 of the MJCF's 0.01 spans most of it (the bound and
+    # pronk experts fall at × 3).
+    armature_scale: tuple[float, float] = (0.5, 2.0)
+    frictionloss_scale: tuple[float, float] = (0.0, 2.0)  # 0–0.4 N·m of dry joint friction
+    # Foot contact time constant 0.02 s (MuJoCo default, ~0.5 mm sink standing) to 0.08 s
+    # (~23 mm, soft ground); measured on the home stand with sim/assets/go1.xml.
+    contact_timeconst_scale: tuple[float, float] = (1.0, 4.0)
     kick_probability: float = 0.5  # share of episodes with kicks
     kick_interval: tuple[float, float] = (2.0, 4.0)
     kick_speed: tuple[float, float] = (0.1, 0.3)
@@ -73,7 +99,17 @@ class DynamicsRanges:
     noise_gyro: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("gain_scale", "payload", "friction", "kick_interval", "kick_speed"):
+        for name in (
+            "gain_scale",
+            "payload",
+            "friction",
+            "joint_damping_scale",
+            "armature_scale",
+            "frictionloss_scale",
+            "contact_timeconst_scale",
+            "kick_interval",
+            "kick_speed",
+        ):
             lo, hi = getattr(self, name)
             if not lo <= hi:
                 raise ValueError(f"`{name}` must be (lo, hi) with lo <= hi. Got {(lo, hi)}.")
@@ -90,6 +126,10 @@ def sample_dynamics(rng: np.random.Generator, ranges: DynamicsRanges | None = No
         kd_scale=float(rng.uniform(*r.gain_scale)),
         payload=float(rng.uniform(*r.payload)),
         friction=float(rng.uniform(*r.friction)),
+        joint_damping_scale=float(rng.uniform(*r.joint_damping_scale)),
+        armature_scale=float(rng.uniform(*r.armature_scale)),
+        frictionloss_scale=float(rng.uniform(*r.frictionloss_scale)),
+        contact_timeconst_scale=float(rng.uniform(*r.contact_timeconst_scale)),
         kick_interval=float(rng.uniform(*r.kick_interval)) if kicks else 0.0,
         kick_speed=float(rng.uniform(*r.kick_speed)) if kicks else 0.0,
         noise_joint_pos=r.noise_joint_pos,

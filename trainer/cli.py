@@ -37,7 +37,19 @@ def _train(args: argparse.Namespace) -> int:
         value = getattr(args, name)
         if value is not None:
             overrides[name] = value
+    if args.action_quantile is not None:
+        overrides["action_quantile"] = args.action_quantile
     cfg.train = dataclasses.replace(cfg.train, **overrides)
+    model: dict = {}
+    if args.prediction is not None:
+        model["prediction"] = args.prediction
+    if args.clip_sample is not None:
+        model["clip_sample"] = args.clip_sample
+    if args.train_steps is not None:
+        model["train_steps"] = args.train_steps
+        if cfg.model.sampler == "ddpm":  # DDPM samples every training step
+            model["sampling_steps"] = args.train_steps
+    cfg.model = dataclasses.replace(cfg.model, **model)
     out = Path(args.out)
     if (out / "last.pt").is_file() and not args.resume:
         logger.info(
@@ -125,6 +137,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=int,
         default=None,
         help="extra copies per epoch of those windows",
+    )
+    p.add_argument(
+        "--prediction",
+        choices=("epsilon", "sample"),
+        default=None,
+        help="what the denoiser predicts (default: the config's, epsilon)",
+    )
+    p.add_argument(
+        "--clip-sample", dest="clip_sample", type=float, default=None, help="|x0| bound, normalized"
+    )
+    p.add_argument(
+        "--train-steps", dest="train_steps", type=int, default=None, help="K of the DDPM schedule"
+    )
+    p.add_argument(
+        "--action-quantile",
+        dest="action_quantile",
+        type=float,
+        default=None,
+        help="fit the action normalizer on the [q, 1-q] quantiles instead of min/max",
     )
     p.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
     p.add_argument(

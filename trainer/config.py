@@ -29,8 +29,10 @@ from protocol.spaces import (
 
 Objective = Literal["diffusion", "regression"]
 Sampler = Literal["ddpm", "ddim", "none"]
+Prediction = Literal["epsilon", "sample"]
 
 OBJECTIVES: tuple[str, ...] = ("diffusion", "regression")
+PREDICTIONS: tuple[str, ...] = ("epsilon", "sample")
 SAMPLERS: tuple[str, ...] = ("ddpm", "ddim", "none")
 
 
@@ -64,8 +66,14 @@ class ModelConfig:
     beta_schedule: str = "squaredcos_cap_v2"
     sampler: Sampler = "ddpm"  # default inference sampler
     sampling_steps: int = DEFAULT_DIFFUSION_STEPS  # S (paper: S = K with DDPM)
+    # What the denoiser outputs: the noise (diffusion_policy's default) or the clean action sequence.
+    prediction: Prediction = "epsilon"
+    clip_sample: float = 1.0  # |x0| bound of every sampling step, normalized units
 
     def __post_init__(self) -> None:
+        if self.prediction not in PREDICTIONS:
+            raise ValueError(f"`prediction` must be one of {PREDICTIONS}. Got {self.prediction!r}.")
+        _positive("clip_sample", self.clip_sample)
         for name in ("history", "horizon", "state_dim", "action_dim", "goal_dim", "d_model"):
             _positive(name, getattr(self, name))
         for name in ("n_layers", "n_heads", "ffn_mult", "train_steps", "sampling_steps"):
@@ -129,11 +137,14 @@ class TrainConfig:
     num_threads: int = 0  # 0: every available core
     # Train on the episodes of these experts only (e.g. the walking gaits); None: all of them.
     experts: tuple[str, ...] | None = None
-    # Windows whose target tick t <= start_ticks (the first steps out of a stand, one per episode)
-    # appear 1 + start_repeats times per epoch. Without it a DDPM underfits those rare windows and
+    # Windows whose target tick is at most start_ticks after a (re)start (an episode's tick 0, or
+    # the first moving goal after a stop: `trainer.dataset.ticks_since_restart`) appear
+    # 1 + start_repeats times per epoch. Without it a DDPM underfits those rare windows and
     # in closed loop stays standing: a standing history then predicts standing again.
     start_ticks: int = 0
     start_repeats: int = 0
+    # > 0: fit the action normalizer on these quantiles instead of min/max (see LinearNormalizer).
+    action_quantile: float = 0.0
 
     def __post_init__(self) -> None:
         _positive("samples", self.samples)
@@ -161,6 +172,10 @@ class TrainConfig:
             raise ValueError(
                 f"`start_ticks` and `start_repeats` must be >= 0. Got {self.start_ticks!r}, "
                 f"{self.start_repeats!r}."
+            )
+        if not 0.0 <= self.action_quantile < 0.5:
+            raise ValueError(
+                f"`action_quantile` must lie in [0, 0.5). Got {self.action_quantile!r}."
             )
         if self.num_threads < 0:
             raise ValueError(f"`num_threads` must be >= 0. Got {self.num_threads!r}.")

@@ -112,6 +112,11 @@ def load_zarr(path: str | Path, experts: tuple[str, ...] | None = None) -> Locom
         logger.warning("%s has no `stand_action` attribute; using the first action", path)
         stand = actions[0].copy()
     if experts is not None:
+        if attrs.get("switch_at_stops"):
+            raise ValueError(
+                f"{path} changes experts inside episodes (after stops), so its episodes cannot be "
+                "split by expert: collect the subset with `diffuseloco collect --experts` instead."
+            )
         names = list(attrs.get("expert_names") or [])
         unknown = sorted(set(experts) - set(names))
         if unknown:
@@ -160,6 +165,27 @@ def split_episodes(
     return np.sort(order[n_val:]), np.sort(order[:n_val])
 
 
+def ticks_since_restart(goals: np.ndarray, episode_starts: np.ndarray) -> np.ndarray:
+    """(N,) for each row, its tick minus the latest earlier (re)start of its episode.
+
+    A restart is an episode's tick 0 or the first tick of a moving goal after a stop goal
+    (vx = yaw_rate = 0): the tick at which a standing robot is asked to walk. The window whose
+    target is one tick later is then the first one whose history holds that goal; at an episode
+    start that is t = 1. Row 0 of an episode has no earlier restart and gets a large value.
+    """
+    n = goals.shape[0]
+    stop = (goals[:, 0] == 0.0) & (goals[:, 1] == 0.0)
+    restart = np.zeros(n, dtype=bool)
+    restart[1:] = stop[:-1] & ~stop[1:]
+    restart[np.asarray(episode_starts, dtype=np.int64)] = True
+    idx = np.where(restart, np.arange(n), 0)
+    last = np.maximum.accumulate(idx)  # latest restart at or before each row
+    since = np.full(n, np.iinfo(np.int64).max // 2, dtype=np.int64)
+    since[1:] = np.arange(1, n) - last[:-1]
+    since[np.asarray(episode_starts, dtype=np.int64)] = np.iinfo(np.int64).max // 2
+    return since
+
+
 class WindowSampler:
     """Delayed-input windows over a set of episodes; batches are gathered in numpy, no workers."""
 
@@ -183,7 +209,8 @@ class WindowSampler:
         offsets = np.cumsum(counts) - counts
         self._t = np.arange(int(counts.sum())) - np.repeat(offsets, counts) + 1  # (M,) local t
         if start_repeats > 0 and start_ticks > 0:
-            early = np.flatnonzero(self._t <= start_ticks)
+            since = ticks_since_restart(data.goals, data.episode_starts)
+            early = np.flatnonzero(since[self._start + self._t] <= start_ticks)
             extra = np.tile(early, start_repeats)
             self._start = np.concatenate([self._start, self._start[extra]])
             self._length = np.concatenate([self._length, self._length[extra]])

@@ -27,12 +27,19 @@ class LinearNormalizer(nn.Module):
     def dim(self) -> int:
         return int(self.scale.shape[0])
 
-    def fit(self, data: np.ndarray | torch.Tensor, eps: float = 1e-4) -> LinearNormalizer:
-        """Fit to an (N, dim) array of raw values; returns self."""
-        x = torch.as_tensor(np.asarray(data), dtype=torch.float64).reshape(-1, self.dim)
+    def fit(
+        self, data: np.ndarray | torch.Tensor, eps: float = 1e-4, quantile: float = 0.0
+    ) -> LinearNormalizer:
+        """Fit to an (N, dim) array of raw values; returns self.
+
+        `quantile` q > 0 maps the [q, 1 - q] quantiles (not the extremes) onto [-1, 1]: rare
+        spikes then no longer set the span of a whole dimension."""
+        if not 0.0 <= quantile < 0.5:
+            raise ValueError(f"`quantile` must lie in [0, 0.5). Got {quantile!r}.")
+        x = np.asarray(data, dtype=np.float64).reshape(-1, self.dim)
         if x.shape[0] == 0:
             raise ValueError("`data` must hold at least one row to fit a normalizer.")
-        lo, hi = x.min(dim=0).values, x.max(dim=0).values
+        lo, hi = np.quantile(x, [quantile, 1.0 - quantile], axis=0)
         self.set_range(lo, hi, eps=eps)
         return self
 
@@ -71,9 +78,15 @@ class PolicyNormalizer(nn.Module):
         self.action = LinearNormalizer(action_dim)
         self.goal = LinearNormalizer(goal_dim)
 
-    def fit(self, states: np.ndarray, actions: np.ndarray, goals: np.ndarray) -> PolicyNormalizer:
+    def fit(
+        self,
+        states: np.ndarray,
+        actions: np.ndarray,
+        goals: np.ndarray,
+        action_quantile: float = 0.0,
+    ) -> PolicyNormalizer:
         self.state.fit(states)
-        self.action.fit(actions)
+        self.action.fit(actions, quantile=action_quantile)
         self.goal.fit(goals)
         return self
 

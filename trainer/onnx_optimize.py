@@ -391,6 +391,8 @@ def build_fused_model(
     if diffusion:
         noise = g.op("Reshape", ["noise", g.const("shape", [0, steps * n, da])])
         coefs, sigma = _coefficients(policy, sampler, timesteps, steps)
+        sample_prediction = cfg.prediction == "sample"
+        clip = float(cfg.clip_sample)
         if sampler == "ddpm":
             noise = g.op("Mul", [noise, g.const("sigma", np.repeat(sigma, n)[None, :, None])])
         noises = g.op("Split", [noise], n_out=steps, axis=1) if steps > 1 else [noise]
@@ -398,16 +400,22 @@ def build_fused_model(
         emb_w, emb_b_c = g.const("emb_w", _np(net.action_emb.weight).T), g.const("emb_b", emb_b)
         for j, (x0_eps, x0_scale, x0_coef, x_coef, eps_coef) in enumerate(coefs):
             x_emb = g.op("Reshape", [g.op("Add", [g.op("MatMul", [x, emb_w]), emb_b_c]), shape_2d])
-            eps = eps_of(g.denoise(x_emb, kv[j]))
-            x0 = g.op("Sub", [x, g.op("Mul", [eps, g.const("c", x0_eps)])])
-            x0 = g.op(
-                "Clip",
-                [
-                    g.op("Mul", [x0, g.const("c", x0_scale)]),
-                    g.const("lo", -1.0),
-                    g.const("hi", 1.0),
-                ],
-            )
+            out = eps_of(g.denoise(x_emb, kv[j]))
+            if sample_prediction:  # the network gives x0; DDIM also needs its implied noise
+                x0 = out
+                a_t = float(policy.schedule.alphas_cumprod[timesteps[j]])
+                eps = g.op(
+                    "Mul",
+                    [
+                        g.op("Sub", [x, g.op("Mul", [out, g.const("c", a_t**0.5)])]),
+                        g.const("c", 1.0 / (1.0 - a_t) ** 0.5),
+                    ],
+                )
+            else:
+                eps = out
+                x0 = g.op("Sub", [x, g.op("Mul", [eps, g.const("c", x0_eps)])])
+                x0 = g.op("Mul", [x0, g.const("c", x0_scale)])
+            x0 = g.op("Clip", [x0, g.const("lo", -clip), g.const("hi", clip)])
             prev = g.op("Mul", [x0, g.const("c", x0_coef)])
             other, coef = (x, x_coef) if sampler == "ddpm" else (eps, eps_coef)
             x = g.op("Add", [prev, g.op("Mul", [other, g.const("c", coef)])])

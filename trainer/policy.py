@@ -64,7 +64,15 @@ class DiffusionPolicy(nn.Module):
             0, self.schedule.num_train_timesteps, (b,), generator=generator, device=target.device
         )
         noisy = add_noise(self.schedule, target, eps, k)
-        return F.mse_loss(self.network(noisy, k, io, goals), eps)
+        out = self.network(noisy, k, io, goals)
+        return F.mse_loss(out, target if self.config.prediction == "sample" else eps)
+
+    def _as_epsilon(self, out: torch.Tensor, x: torch.Tensor, t: int) -> torch.Tensor:
+        """The network output at step t as predicted noise (sample prediction is converted)."""
+        if self.config.prediction == "epsilon":
+            return out
+        ab = float(self.schedule.alphas_cumprod[t])
+        return (x - ab**0.5 * out) / (1.0 - ab) ** 0.5
 
     def sampling_steps(self, sampler: str | None = None, steps: int | None = None) -> int:
         """S, the noise input's step axis, for a sampler (default: the config's)."""
@@ -115,10 +123,11 @@ class DiffusionPolicy(nn.Module):
         x = noise[:, 0]  # (B, n, da) x_K
         for j, t in enumerate(timesteps):
             t_tensor = torch.full((1,), t, dtype=torch.long, device=noise.device)
-            eps = net.denoise(x, net.time_token(t_tensor), cond_kv)
+            eps = self._as_epsilon(net.denoise(x, net.time_token(t_tensor), cond_kv), x, t)
+            clip = self.config.clip_sample
             if sampler == "ddpm":
                 step_noise = noise[:, j + 1] if j + 1 < num_steps else None
-                x = ddpm_step(eps, t, x, step_noise, self.schedule)
+                x = ddpm_step(eps, t, x, step_noise, self.schedule, clip=clip)
             else:
-                x = ddim_step(eps, t, t - ratio, x, self.schedule)
+                x = ddim_step(eps, t, t - ratio, x, self.schedule, clip=clip)
         return self.normalizer.action.unnormalize(x)

@@ -200,6 +200,7 @@ def train(
         dataset.states[rows_train],
         np.concatenate([dataset.actions[rows_train], dataset.stand_action[None]]),
         dataset.goals[rows_train],
+        action_quantile=tc.action_quantile,
     )
     ema = EMA(policy, tc.ema_power, tc.ema_max_decay)
     optimizer = torch.optim.AdamW(

@@ -19,15 +19,19 @@ logger = logging.getLogger(__name__)
 
 
 def _goals(args: argparse.Namespace):
-    from sim.evaluation.suites import SUITES, SuiteGoal
+    from sim.evaluation.suites import SCHEDULES, SUITES, SuiteGoal
 
     if args.goal:
         parts = [float(x) for x in args.goal.split(",")]
         if len(parts) != 3:
             raise ValueError(f"`--goal` must be vx,yaw_rate,height. Got {args.goal!r}.")
         return (SuiteGoal("custom", tuple(parts)),)
+    if args.suite in SCHEDULES:
+        return SCHEDULES[args.suite]
     if args.suite not in SUITES:
-        raise ValueError(f"`--suite` must be one of {sorted(SUITES)}. Got {args.suite!r}.")
+        raise ValueError(
+            f"`--suite` must be one of {sorted({*SUITES, *SCHEDULES})}. Got {args.suite!r}."
+        )
     return SUITES[args.suite]
 
 
@@ -48,15 +52,16 @@ def evaluate(
     push: bool = False,
     plots: str = "",
     video: str = "",
+    model: str = "",
 ) -> list[dict]:
-    """Run `trials` trials per goal; returns one result dict per goal (see the JSON layout)."""
-    from sim.env import EnvConfig, Go1Env
+    """Run `trials` trials per goal; returns one result dict per goal (see the JSON layout).
+    `model`: another Go1 MJCF (same joint, actuator, site and geom names) to evaluate on."""
     from sim.evaluation import metrics
     from sim.evaluation.policies import resolve_policy
     from sim.evaluation.rollout import rollout
     from sim.evaluation.suites import trial_dynamics
 
-    env = Go1Env(EnvConfig())
+    env = make_env(model)
     policy = resolve_policy(policy_spec) if isinstance(policy_spec, str) else policy_spec
     results = []
     for gi, sg in enumerate(goals):
@@ -130,6 +135,13 @@ def evaluate(
     return results
 
 
+def make_env(model: str = ""):
+    """The simulated Go1, on `model` (an MJCF path) when given, else the project's own."""
+    from sim.env import EnvConfig, Go1Env
+
+    return Go1Env(EnvConfig(model_path=model) if model else EnvConfig())
+
+
 def markdown_table(policy: str, results: list[dict]) -> str:
     def fmt(x, spec=".1f"):
         return "—" if x is None else format(x, spec)
@@ -177,6 +189,10 @@ def run_eval(args: argparse.Namespace) -> int:
         from sim.evaluation.policies import served_policy
 
         served = served_policy(args.policy)
+    from sim.evaluation.suites import GoalSchedule
+
+    if any(isinstance(g, GoalSchedule) for g in goals):
+        return _run_schedules(args, goals, served, via)
     try:
         with served as policy:
             results = evaluate(
@@ -191,6 +207,7 @@ def run_eval(args: argparse.Namespace) -> int:
                 push=args.push,
                 plots=args.plots,
                 video=args.video,
+                model=args.model,
             )
             served_info = _served_info(policy) if via == "zenoh" else None
     except VideoUnavailable as exc:
@@ -204,9 +221,37 @@ def run_eval(args: argparse.Namespace) -> int:
             "via": via,
             "suite": "custom" if args.goal else args.suite,
             "seed": args.seed,
+            "model": args.model or None,
             "results": results,
         }
         if served_info:
             payload["served"] = served_info
+        Path(args.json).write_text(json.dumps(payload, indent=2))
+    return 0
+
+
+def _run_schedules(args: argparse.Namespace, schedules, served, via: str) -> int:
+    from sim.evaluation.transitions import evaluate_schedules, markdown_table
+
+    with served as policy:
+        results = evaluate_schedules(
+            policy,
+            schedules,
+            args.trials,
+            seed=args.seed,
+            plots=args.plots,
+            env=make_env(args.model),
+        )
+    print(markdown_table(args.policy, results))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        payload = {
+            "policy": args.policy,
+            "via": via,
+            "suite": args.suite,
+            "seed": args.seed,
+            "model": args.model or None,
+            "results": results,
+        }
         Path(args.json).write_text(json.dumps(payload, indent=2))
     return 0

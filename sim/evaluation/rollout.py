@@ -16,6 +16,7 @@ import numpy as np
 
 from sim.env import Go1Env, Observation
 from sim.evaluation.policies import Policy, is_expert
+from sim.evaluation.suites import GoalSchedule
 from sim.history import ProprioHistory
 from sim.randomization import Dynamics
 
@@ -46,14 +47,19 @@ class Trial:
 def rollout(
     env: Go1Env,
     policy: Policy,
-    goal: np.ndarray,
+    goal: np.ndarray | GoalSchedule,
     dynamics: Dynamics,
     seed: int,
     max_time: float = 20.0,
     max_distance: float = 4.0,
     on_step: Callable[[Go1Env, Observation], None] | None = None,
 ) -> Trial:
-    """One trial: until `max_distance` m of travel, `max_time` s, or a fall."""
+    """One trial: until `max_distance` m of travel, `max_time` s, or a fall. A `GoalSchedule`
+    runs its whole duration (no distance limit) with the goal of each tick's time."""
+    schedule = goal if isinstance(goal, GoalSchedule) else None
+    if schedule is not None:
+        max_time, max_distance = schedule.duration, float("inf")
+        goal = schedule.goal_at(0.0)
     goal = np.asarray(goal, dtype=np.float64)
     obs = env.reset(seed=seed, dynamics=dynamics)
     expert = is_expert(policy)
@@ -71,6 +77,8 @@ def rollout(
     last_xy = env.truth().base_pos[:2]
     n_ticks = round(max_time / env.config.control_dt)
     for _ in range(n_ticks):
+        if schedule is not None:
+            goal = schedule.goal_at(obs.time)
         if expert:
             action = policy.act(env.truth(), goal)
         else:

@@ -29,6 +29,65 @@ SUITES: dict[str, tuple[SuiteGoal, ...]] = {
     "smoke": (SuiteGoal("forward_0.5", (0.5, 0.0, DEFAULT_HEIGHT)),),
 }
 
+
+@dataclass(frozen=True)
+class GoalSchedule:
+    """Goals that change during a trial: consecutive (duration s, goal) segments."""
+
+    name: str
+    segments: tuple[tuple[float, tuple[float, float, float]], ...]
+
+    def __post_init__(self) -> None:
+        if not self.segments or any(d <= 0 for d, _ in self.segments):
+            raise ValueError(f"`segments` must be (duration > 0, goal) pairs. Got {self.segments}.")
+
+    @property
+    def duration(self) -> float:
+        return float(sum(d for d, _ in self.segments))
+
+    def boundaries(self) -> list[tuple[float, float]]:
+        """(start, end) time of each segment, s."""
+        out, t = [], 0.0
+        for d, _ in self.segments:
+            out.append((t, t + d))
+            t += d
+        return out
+
+    def goal_at(self, time: float) -> np.ndarray:
+        for (start, end), (_, goal) in zip(self.boundaries(), self.segments, strict=True):
+            if start <= time < end:
+                return np.asarray(goal, dtype=np.float64)
+        return np.asarray(self.segments[-1][1], dtype=np.float64)
+
+
+def _stop_and_go(cycles: int = 3, vx: float = 0.5) -> GoalSchedule:
+    walk, stop = (5.0, (vx, 0.0, DEFAULT_HEIGHT)), (2.0, (0.0, 0.0, DEFAULT_HEIGHT))
+    return GoalSchedule("stop_and_go_0.5", (walk, stop) * cycles + (walk,))
+
+
+# Paper Fig. 5 and its appendix: gait transitions under changing goals.
+SCHEDULES: dict[str, tuple[GoalSchedule, ...]] = {
+    "transitions": (
+        _stop_and_go(),
+        GoalSchedule(
+            "forward_turn_forward",
+            (
+                (5.0, (0.4, 0.0, DEFAULT_HEIGHT)),
+                (5.0, (0.3, 0.3, DEFAULT_HEIGHT)),
+                (5.0, (0.4, 0.0, DEFAULT_HEIGHT)),
+            ),
+        ),
+        GoalSchedule(
+            "slow_fast_slow",
+            (
+                (5.0, (0.3, 0.0, DEFAULT_HEIGHT)),
+                (5.0, (0.7, 0.0, DEFAULT_HEIGHT)),
+                (5.0, (0.3, 0.0, DEFAULT_HEIGHT)),
+            ),
+        ),
+    ),
+}
+
 # Evaluation draws gains, payload and friction like the dataset, but no kicks unless asked.
 EVAL_RANGES = DynamicsRanges(kick_probability=0.0)
 PUSH_INTERVAL = 3.0  # s

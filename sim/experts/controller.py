@@ -5,6 +5,11 @@ commanded velocity and yaw rate (with speed and heading feedback); swing feet fo
 to a Raibert target with a capture-point term; roll, pitch and height errors become per-leg height
 offsets; analytic IK gives joint targets. Gravity feed-forward on the stance legs and the velocity
 feed-forward are folded into the action, so the action alone reproduces the motion.
+
+A stop goal (vx and yaw rate both zero) makes the expert stand: it decelerates in its gait, finishes
+the swings under way and, once all four feet are in stance with the command near zero, holds them
+there with the clock stopped. The next non-zero goal restarts the clock at the gait's start phase,
+as a fresh start from a stand would.
 """
 
 from __future__ import annotations
@@ -53,6 +58,14 @@ class FeedbackGains:
                 raise ValueError(f"`{name}` must be finite and >= 0. Got {value}.")
 
 
+STOP_COMMAND = 0.05  # m/s and rad/s: a slewed command this small may come to a stand
+
+
+def is_stop_goal(goal: np.ndarray) -> bool:
+    """A goal asking to stand still: zero forward velocity and zero yaw rate."""
+    return float(goal[0]) == 0.0 and float(goal[1]) == 0.0
+
+
 class ModelBasedGait:
     """An expert for one gait. Commanded by goal (vx, yaw_rate, height); acts on `TrueState`."""
 
@@ -81,6 +94,7 @@ class ModelBasedGait:
         self._height_i = 0.0
         self._yaw_des = 0.0
         self._command: np.ndarray | None = None  # slew-limited (vx, yaw_rate)
+        self.standing = False  # holding a stand after a stop goal
 
     def reset(self, truth: TrueState) -> None:
         self.clock.reset(self.clock.gait.start_phase)
@@ -93,6 +107,7 @@ class ModelBasedGait:
         self._height_i = 0.0
         self._yaw_des = truth.yaw
         self._command = None
+        self.standing = False
 
     def _slew(self, vx: float, yaw_rate: float) -> tuple[float, float]:
         """Rate-limit goal steps so that a jump in the goal does not upset the gait."""
@@ -142,8 +157,19 @@ class ModelBasedGait:
         v_eff, yaw_eff, v_meas = self._velocity_commands(truth, vx_cmd, yaw_cmd)
         ext = self._leg_extension(truth, height_cmd)
 
-        self.clock.advance(dt)  # targets for the end of this tick
-        stance = self.clock.stance()
+        stop = is_stop_goal(goal)
+        if self.standing and not stop:  # leave the stand as from a fresh start
+            self.standing = False
+            self.clock.reset(gait.start_phase)
+            self._q_des_prev = None
+        if not self.standing:
+            self.clock.advance(dt)  # targets for the end of this tick
+            stance = self.clock.stance()
+            slow = abs(vx_cmd) < STOP_COMMAND and abs(yaw_cmd) < STOP_COMMAND
+            self.standing = stop and slow and bool(stance.all())
+        if self.standing:  # feet stay where they are; only height and attitude feedback act
+            v_eff, yaw_eff = np.zeros(2), 0.0
+        stance = self.clock.stance() | self.standing
         progress = self.clock.progress()
 
         feet = self._feet_xy

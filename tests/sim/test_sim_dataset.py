@@ -60,8 +60,12 @@ def test_layout(tiny) -> None:
     ds = LocomotionDataset(out)
     goals = ds.array("goal")
     eid = ds.array("expert_id")
+    stop = (goals[:, 0] == 0) & (goals[:, 1] == 0)
     for sl, e in zip(ds.episode_slices(), root["meta/episode_expert"][...], strict=True):
-        assert np.all(eid[sl] == e)
+        assert eid[sl][0] == e  # the episode's expert is its first one
+        # The expert changes only where a stop ends.
+        for k in np.flatnonzero(np.diff(eid[sl])) + 1:
+            assert stop[sl][k - 1] and not stop[sl][k]
     assert np.all(goals[:, 2] >= 0.25) and np.all(goals[:, 2] <= 0.30)
 
 
@@ -77,3 +81,39 @@ def test_determinism_and_resume(tiny, tmp_path: Path) -> None:
     # Rerun: every shard exists, nothing is generated again.
     summary = collect(cfg2, show_progress=False)
     assert summary["resumed_transitions"] == 600
+
+
+def test_stops_and_switches_between_experts(tmp_path: Path) -> None:
+    """With frequent stops the data holds stands (all feet down) and experts that change there."""
+    out = tmp_path / "stops.zarr"
+    cfg = CollectConfig(
+        out=str(out),
+        transitions=3000,
+        workers=2,
+        seed=3,
+        experts=("trot", "pace"),
+        shard_size=1500,
+        episode_time=(8.0, 12.0),
+        goal_interval=(1.0, 2.0),
+        stop_probability=0.6,
+        stop_time=(2.0, 2.5),
+    )
+    collect(cfg, show_progress=False)
+    ds = LocomotionDataset(out)
+    goals, eid = ds.array("goal"), ds.array("expert_id")
+    contacts = ds.array("foot_contacts").astype(bool)
+    stop = (goals[:, 0] == 0) & (goals[:, 1] == 0)
+    assert 0.2 < stop.mean() < 0.6
+    # The last 0.2 s of every stop segment that ends inside an episode stand on four feet.
+    starts = set(np.concatenate([[0], ds.episode_ends[:-1]]).tolist())
+    ends = [e for e in np.flatnonzero(stop[:-1] & ~stop[1:]) if e + 1 not in starts]
+    assert len(ends) >= 3
+    assert all(contacts[e - 10 : e + 1].all() for e in ends)
+    switches = np.flatnonzero(np.diff(eid)) + 1
+    inside = [k for k in switches if k not in starts]
+    assert inside, "no expert switch after a stop"
+    assert ds.attrs["switch_at_stops"] is True
+    from trainer.dataset import load_zarr
+
+    with pytest.raises(ValueError, match="inside episodes"):
+        load_zarr(out, ("trot",))

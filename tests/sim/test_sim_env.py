@@ -66,3 +66,34 @@ def test_sampled_dynamics_in_ranges() -> None:
         d = sample_dynamics(rng)
         assert 0.8 <= d.kp_scale <= 1.2 and 0.0 <= d.payload <= 1.5 and 0.4 <= d.friction <= 1.2
     assert len(d.to_array()) == len(Dynamics.field_names())
+
+
+def test_joint_and_contact_randomization_reach_the_model() -> None:
+    env = Go1Env()
+    dofs = env._qvel_idx
+    feet = env._foot_geoms
+    base = (
+        env.model.dof_damping[dofs].copy(),
+        env.model.dof_armature[dofs].copy(),
+        env.model.dof_frictionloss[dofs].copy(),
+        env.model.geom_solref[feet, 0].copy(),
+    )
+    dyn = Dynamics(
+        joint_damping_scale=3.0,
+        armature_scale=2.0,
+        frictionloss_scale=0.0,
+        contact_timeconst_scale=3.5,
+    )
+    env.reset(seed=0, dynamics=dyn)
+    np.testing.assert_allclose(env.model.dof_damping[dofs], 3.0 * base[0])
+    np.testing.assert_allclose(env.model.dof_armature[dofs], 2.0 * base[1])
+    np.testing.assert_allclose(env.model.dof_frictionloss[dofs], 0.0)
+    np.testing.assert_allclose(env.model.geom_solref[feet, 0], 3.5 * base[3])
+    # Softer contacts sink the standing robot; the nominal reset restores every value.
+    sunk = env.data.qpos[2]
+    env.reset(seed=0)
+    assert env.data.qpos[2] > sunk + 0.005
+    np.testing.assert_allclose(env.model.dof_damping[dofs], base[0])
+    np.testing.assert_allclose(env.model.geom_solref[feet, 0], base[3])
+    with pytest.raises(ValueError, match="contact_timeconst_scale"):
+        Dynamics(contact_timeconst_scale=0.0)

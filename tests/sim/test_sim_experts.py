@@ -1,4 +1,5 @@
-"""Every registered expert walks 5 s on nominal dynamics, and its action is finite and folded."""
+"""Every registered expert walks 5 s on nominal dynamics, and its action is finite and folded;
+it stands on a stop goal and walks again after it."""
 
 from __future__ import annotations
 
@@ -34,3 +35,27 @@ def test_trot_and_pace_cover_the_walking_range() -> None:
         r = EXPERTS[name]().goal_range
         assert r.vx[0] <= 0.3 and r.vx[1] >= 0.7
         assert r.yaw_rate[0] <= -0.3 and r.yaw_rate[1] >= 0.3
+
+
+@pytest.mark.parametrize("name", ["trot", "pace"])
+def test_stop_goal_stands_then_walks_again(name: str) -> None:
+    env = Go1Env()
+    expert = EXPERTS[name]()
+    env.reset(seed=1)
+    expert.reset(env.truth())
+    walk, stop = np.array([0.5, 0.0, 0.27]), np.array([0.0, 0.0, 0.27])
+    vx, contacts, standing = [], [], []
+    for tick in range(400):
+        goal = stop if 150 <= tick < 250 else walk
+        obs = env.step(expert.act(env.truth(), goal))
+        assert not obs.fallen, f"{name} fell at tick {tick}"
+        vx.append(obs.base_lin_vel_body[0])
+        contacts.append(obs.foot_contacts)
+        standing.append(expert.standing)
+    vx, contacts, standing = np.array(vx), np.array(contacts), np.array(standing)
+    # It decelerates in its gait first (no stand at once), then holds all feet down and still.
+    assert not standing[150:160].any() and standing[215:250].all()
+    assert contacts[215:250].all() and np.abs(vx[215:250]).max() < 0.05
+    # The next moving goal restarts the gait at once.
+    assert not standing[250:].any()
+    assert np.mean(vx[330:]) == pytest.approx(0.5, rel=0.2)

@@ -129,3 +129,30 @@ def test_expert_subset_keeps_whole_episodes(tmp_path) -> None:
     assert subset.fingerprint.endswith(":pace")
     with pytest.raises(ValueError, match="not in"):
         load_zarr(path, ("bound",))
+
+
+def test_ticks_since_restart_counts_from_starts_and_resumes() -> None:
+    from trainer.dataset import ticks_since_restart
+
+    goals = np.tile([0.5, 0.0, 0.27], (12, 1))
+    goals[4:7, :2] = 0.0  # a stop at rows 4-6; row 7 asks to walk again
+    since = ticks_since_restart(goals, np.array([0, 9]))
+    big = np.iinfo(np.int64).max // 2
+    np.testing.assert_array_equal(since, [big, 1, 2, 3, 4, 5, 6, 7, 1, big, 1, 2])
+
+
+def test_resume_windows_are_oversampled_like_starts() -> None:
+    n = 20
+    goals = np.tile([0.5, 0.0, 0.27], (n, 1)).astype(np.float32)
+    goals[8:12, :2] = 0.0  # stop; row 12 resumes
+    data = LocomotionDataset(
+        states=np.zeros((n, 2), np.float32),
+        actions=np.arange(n, dtype=np.float32)[:, None],
+        goals=goals,
+        episode_ends=np.array([n]),
+        stand_action=np.array([-1.0], np.float32),
+    )
+    plain = WindowSampler(data, np.array([0]), 3, 2)
+    boosted = WindowSampler(data, np.array([0]), 3, 2, start_ticks=2, start_repeats=1)
+    extra = boosted._t[len(plain) :]
+    assert sorted(extra.tolist()) == [1, 2, 13, 14]

@@ -133,3 +133,24 @@ def test_int8_weights_need_the_fused_graph(tmp_path) -> None:
         export_random_checkpoint(tmp_path / "q.onnx", "tiny", graph="traced", weights="int8")
     with pytest.raises(ValueError, match="weights"):
         export_random_checkpoint(tmp_path / "q.onnx", "tiny", weights="int4")
+
+
+@pytest.mark.parametrize("sampler", ["ddpm", "ddim"])
+def test_sample_prediction_exports_with_parity(tmp_path, sampler: str) -> None:
+    """A denoiser that predicts the clean actions (with a wider clip) exports in the fused form
+    and matches `policy.sample`."""
+    cfg = get_config("tiny")
+    cfg.model = dataclasses.replace(cfg.model, prediction="sample", clip_sample=1.5)
+    policy = random_policy(cfg, seed=2)
+    from trainer.export import export_policy
+
+    steps = 10 if sampler == "ddpm" else 5
+    path = export_policy(policy, tmp_path / "x0.onnx", config=cfg, sampler=sampler, steps=steps)
+    meta = read_metadata(path)
+    assert meta["inference_graph"] == "fused" and meta["fused_parity_max_abs"] < 1e-4
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    feed = _feed(3, steps, seed=4)
+    (out,) = sess.run(None, feed)
+    with torch.no_grad():
+        ref = policy.sample(*(torch.from_numpy(feed[k]) for k in ONNX_INPUTS), sampler=sampler)
+    np.testing.assert_allclose(out, ref.numpy(), atol=1e-4, rtol=0)

@@ -43,3 +43,15 @@ def test_statistics_travel_in_the_state_dict() -> None:
 def test_fit_rejects_empty_data() -> None:
     with pytest.raises(ValueError, match="at least one row"):
         LinearNormalizer(3).fit(np.zeros((0, 3)))
+
+
+def test_quantile_fit_ignores_rare_spikes() -> None:
+    data = np.zeros((1000, 1))
+    data[:, 0] = np.linspace(-1.0, 1.0, 1000)
+    data[0, 0], data[-1, 0] = -10.0, 10.0  # two spikes
+    full = LinearNormalizer(1).fit(data)
+    robust = LinearNormalizer(1).fit(data, quantile=0.01)
+    assert float(full.data_max[0]) == 10.0
+    assert float(robust.data_max[0]) == pytest.approx(0.98, abs=0.01)
+    with pytest.raises(ValueError, match="quantile"):
+        LinearNormalizer(1).fit(data, quantile=0.5)
