@@ -14,27 +14,36 @@ from collections import Counter
 from pathlib import Path
 
 
-def _cell(result: dict) -> str:
+def _dominant(trial: dict) -> str:
+    return max(trial["gait_share"], key=trial["gait_share"].get) if trial["gait_share"] else "none"
+
+
+def _cell(result: dict, gaits: bool = False) -> str:
     ev = result["ev_pct_mean"]
-    return f"{result['stability_pct']:.0f} / {'—' if ev is None else f'{ev:.1f}'}"
+    cell = f"{result['stability_pct']:.0f} / {'—' if ev is None else f'{ev:.1f}'}"
+    if gaits:  # dominant gait per trial of this goal, and the worst within-trial share of it
+        counts = Counter(_dominant(t) for t in result["per_trial"])
+        purity = min(
+            (max(t["gait_share"].values()) for t in result["per_trial"] if t["gait_share"]),
+            default=0.0,
+        )
+        cell += " (" + ", ".join(f"{g} {n}" for g, n in counts.most_common())
+        cell += f"; ≥ {purity:.0%} in one gait)"
+    return cell
 
 
 def _gaits(results: list[dict]) -> str:
-    dominant = Counter(
-        max(t["gait_share"], key=t["gait_share"].get) if t["gait_share"] else "none"
-        for r in results
-        for t in r["per_trial"]
-    )
+    dominant = Counter(_dominant(t) for r in results for t in r["per_trial"])
     return ", ".join(f"{g} {n}" for g, n in dominant.most_common())
 
 
-def table(paths: list[Path]) -> str:
+def table(paths: list[Path], gaits: bool = False) -> str:
     runs = [(p.stem, json.loads(p.read_text())) for p in paths]
     goals = [r["name"] for r in runs[0][1]["results"]]
     lines = ["| goal | " + " | ".join(name for name, _ in runs) + " |"]
     lines.append("|---" * (len(runs) + 1) + "|")
     for i, goal in enumerate(goals):
-        lines.append(f"| {goal} | " + " | ".join(_cell(d["results"][i]) for _, d in runs) + " |")
+        lines.append(f"| {goal} | " + " | ".join(_cell(d["results"][i], gaits) for _, d in runs) + " |")
     lines.append(
         "| dominant gait per trial | " + " | ".join(_gaits(d["results"]) for _, d in runs) + " |"
     )
@@ -44,4 +53,8 @@ def table(paths: list[Path]) -> str:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("json", nargs="+", type=Path)
-    print(table(parser.parse_args().json))
+    parser.add_argument(
+        "--gaits", action="store_true", help="add each goal's dominant gaits per trial to its cell"
+    )
+    args = parser.parse_args()
+    print(table(args.json, args.gaits))

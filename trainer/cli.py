@@ -45,6 +45,8 @@ def _train(args: argparse.Namespace) -> int:
         model["prediction"] = args.prediction
     if args.clip_sample is not None:
         model["clip_sample"] = args.clip_sample
+    if args.dropout is not None:
+        model["attn_dropout"] = args.dropout
     if args.train_steps is not None:
         model["train_steps"] = args.train_steps
         if cfg.model.sampler == "ddpm":  # DDPM samples every training step
@@ -146,6 +148,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--clip-sample", dest="clip_sample", type=float, default=None, help="|x0| bound, normalized"
+    )
+    p.add_argument(
+        "--dropout", type=float, default=None, help="dropout in the decoder (attention and MLP)"
     )
     p.add_argument(
         "--train-steps", dest="train_steps", type=int, default=None, help="K of the DDPM schedule"

@@ -1,0 +1,69 @@
+"""The transitions suite: goal schedules, per-segment metrics and gait-switch counts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.evaluation.rollout import Trial
+from sim.evaluation.suites import SCHEDULES, GoalSchedule
+from sim.evaluation.transitions import gait_switches, segment_metrics
+from sim.randomization import Dynamics
+
+TROT = np.array([[1, 0, 0, 1], [0, 1, 1, 0]], dtype=bool)  # FR+RL, then FL+RR
+PACE = np.array([[1, 0, 1, 0], [0, 1, 0, 1]], dtype=bool)  # FR+RR, then FL+RL
+
+
+def _pattern(pair: np.ndarray, ticks: int, half: int = 10) -> np.ndarray:
+    rows = [pair[(k // half) % 2] for k in range(ticks)]
+    return np.array(rows)
+
+
+def _trial(schedule: GoalSchedule, contacts: np.ndarray, vx: np.ndarray) -> Trial:
+    n = len(contacts)
+    time = 0.02 * np.arange(1, n + 1)
+    goal = np.stack([schedule.goal_at(t - 0.02) for t in time])
+    return Trial(
+        time=time,
+        goal=goal,
+        vx=vx,
+        yaw_rate=np.zeros(n),
+        contacts=contacts,
+        fallen=np.zeros(n, dtype=bool),
+        torque=np.zeros((n, 12)),
+        distance=1.0,
+        dynamics=Dynamics(),
+    )
+
+
+def test_schedule_goals_and_boundaries() -> None:
+    s = GoalSchedule("s", ((2.0, (0.5, 0.0, 0.27)), (1.0, (0.0, 0.0, 0.27))))
+    assert s.duration == 3.0 and s.boundaries() == [(0.0, 2.0), (2.0, 3.0)]
+    assert s.goal_at(1.99)[0] == 0.5 and s.goal_at(2.0)[0] == 0.0 and s.goal_at(9.0)[0] == 0.0
+    names = [g.name for g in SCHEDULES["transitions"]]
+    assert names == ["stop_and_go_0.5", "forward_turn_forward", "slow_fast_slow"]
+    with pytest.raises(ValueError, match="segments"):
+        GoalSchedule("bad", ((0.0, (0.5, 0.0, 0.27)),))
+
+
+def test_trot_stop_pace_counts_one_switch() -> None:
+    s = GoalSchedule(
+        "trot_stop_pace",
+        ((5.0, (0.5, 0.0, 0.27)), (2.0, (0.0, 0.0, 0.27)), (5.0, (0.5, 0.0, 0.27))),
+    )
+    contacts = np.concatenate(
+        [_pattern(TROT, 250), np.ones((100, 4), dtype=bool), _pattern(PACE, 250)]
+    )
+    vx = np.concatenate([np.full(250, 0.45), np.zeros(100), np.full(250, 0.55)])
+    seg = segment_metrics(_trial(s, contacts, vx), s)
+    assert [x["gait"] for x in seg] == ["trot", "stand", "pace"]
+    assert seg[0]["ev_pct"] == pytest.approx(10.0) and seg[1]["ev_pct"] is None
+    assert seg[1]["stop"] and seg[1]["mean_vx"] == 0.0
+    assert gait_switches(seg) == {"between_segments": 1, "inside_segments": 0}
+
+
+def test_a_switch_inside_a_segment_is_counted() -> None:
+    s = GoalSchedule("one", ((10.0, (0.5, 0.0, 0.27)),))
+    contacts = np.concatenate([_pattern(TROT, 250), _pattern(PACE, 250)])
+    seg = segment_metrics(_trial(s, contacts, np.full(500, 0.5)), s)
+    assert gait_switches(seg)["inside_segments"] >= 1
