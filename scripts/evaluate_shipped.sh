@@ -1,23 +1,45 @@
 #!/usr/bin/env bash
-# Export the shipped checkpoints from their training runs and evaluate them on the `paper` suite
-# (the README's tables). Run after the `diffuseloco train` commands in the README.
-#   checkpoints/go1_walk.onnx         runs/go1_walk         small, DDPM 10 steps (the default the demo serves)
-#   checkpoints/go1_walk_int8.onnx    runs/go1_walk         the same weights, 8-bit per-step matrices
-#   checkpoints/go1_walk_ddim5.onnx   runs/go1_walk         the same weights, DDIM 5 steps
-#   checkpoints/go1_walk_tf_rhc.onnx  runs/go1_walk_tf_rhc  small/tf-rhc, the MSE baseline
+# Export the shipped checkpoints from their training runs and evaluate them (the README's tables).
+# Run after the `diffuseloco train` commands in the README.
+#   checkpoints/go1_walk.onnx         runs/go1_walk        small, DDPM 10 steps, trot + pace (default)
+#   checkpoints/go1_walk_int8.onnx    runs/go1_walk        the same weights, 8-bit per-step matrices
+#   checkpoints/go1_walk_ddim5.onnx   runs/go1_walk        the same weights, DDIM 5 steps
+#   checkpoints/go1_multiskill.onnx   runs/go1_multiskill  small, DDPM 10 steps, trot/pace/bound/pronk
+# `go1_walk_tf_rhc.onnx` (the MSE baseline) is the previous release's file, not re-exported here.
+#   bash scripts/evaluate_shipped.sh [export|paper|transitions|variant|census|all]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 dl=.venv/bin/diffuseloco
-$dl export runs/go1_walk --out checkpoints/go1_walk.onnx
-$dl export runs/go1_walk --weights int8 --out checkpoints/go1_walk_int8.onnx
-$dl export runs/go1_walk --sampler ddim --steps 5 --out checkpoints/go1_walk_ddim5.onnx
-$dl export runs/go1_walk_tf_rhc --out checkpoints/go1_walk_tf_rhc.onnx
-cp runs/go1_walk/loss_curve.png checkpoints/go1_walk_loss_curve.png
-cp runs/go1_walk_tf_rhc/loss_curve.png checkpoints/go1_walk_tf_rhc_loss_curve.png
+what=${1:-all}
+variant=sim/assets/go1_variant_damped_soft.xml
 mkdir -p results/eval
-for name in go1_walk go1_walk_int8 go1_walk_ddim5 go1_walk_tf_rhc; do
-  $dl eval --policy checkpoint:checkpoints/$name.onnx --suite paper --trials 5 --seed 0 \
-    --json results/eval/$name.json | tee results/eval/$name.md
+if [[ $what == export || $what == all ]]; then
+  $dl export runs/go1_walk --out checkpoints/go1_walk.onnx
+  $dl export runs/go1_walk --weights int8 --out checkpoints/go1_walk_int8.onnx
+  $dl export runs/go1_walk --sampler ddim --steps 5 --out checkpoints/go1_walk_ddim5.onnx
+  $dl export runs/go1_multiskill --out checkpoints/go1_multiskill.onnx
+  cp runs/go1_walk/loss_curve.png checkpoints/go1_walk_loss_curve.png
+  cp runs/go1_multiskill/loss_curve.png checkpoints/go1_multiskill_loss_curve.png
+fi
+for name in ${NAMES:-go1_walk go1_multiskill}; do
+  ckpt=checkpoints/$name.onnx
+  if [[ $what == paper || $what == all ]]; then
+    $dl eval --policy checkpoint:$ckpt --suite paper --trials 10 --seed 0 \
+      --json results/eval/$name.json | tee results/eval/$name.md
+  fi
+  if [[ $what == transitions || $what == all ]]; then
+    $dl eval --policy checkpoint:$ckpt --suite transitions --trials 5 --seed 0 \
+      --plots results/eval/transitions_plots/$name \
+      --json results/eval/${name}_transitions.json | tee results/eval/${name}_transitions.md
+  fi
+  if [[ $what == variant || $what == all ]]; then
+    $dl eval --policy checkpoint:$ckpt --suite paper --trials 4 --seed 0 --model $variant \
+      --json results/eval/${name}_variant.json | tee results/eval/${name}_variant.md
+  fi
 done
-$dl eval --policy checkpoint:checkpoints/go1_walk.onnx --suite paper --trials 5 --seed 0 --via zenoh \
-  --json results/eval/go1_walk_via_zenoh.json | tee results/eval/go1_walk_via_zenoh.md
+if [[ $what == census || $what == all ]]; then
+  $dl diagnose modes checkpoints/go1_walk.onnx --experts trot,pace --resets 6 --draws 30 \
+    --json results/eval/go1_walk_modes.json --plot results/eval/go1_walk_modes.png
+  $dl diagnose modes checkpoints/go1_multiskill.onnx --experts trot,pace,bound,pronk --resets 6 \
+    --draws 30 --json results/eval/go1_multiskill_modes.json --plot results/eval/go1_multiskill_modes.png
+fi

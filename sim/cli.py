@@ -109,7 +109,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument(
         "--model",
         default="",
-        help="evaluate on another Go1 MJCF (same joint, actuator, site and geom names)",
+        help="evaluate on another Go1 MJCF (same joint, actuator, site and geom names), with its "
+        "own joint damping, armature, friction loss and contact softness (not randomized)",
     )
     e.set_defaults(func=_eval)
 

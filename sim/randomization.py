@@ -66,6 +66,16 @@ class Dynamics:
     def replace(self, **changes: float) -> Dynamics:
         return dataclasses.replace(self, **changes)
 
+    def with_description_values(self) -> Dynamics:
+        """The same draw with the joint and contact scales at 1: the MJCF's own values as given
+        (evaluating another robot description tests that description, not a perturbed one)."""
+        return self.replace(
+            joint_damping_scale=1.0,
+            armature_scale=1.0,
+            frictionloss_scale=1.0,
+            contact_timeconst_scale=1.0,
+        )
+
 
 def nominal() -> Dynamics:
     """The unperturbed robot (no noise, no kicks)."""

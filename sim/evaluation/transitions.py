@@ -100,8 +100,10 @@ def evaluate_schedules(
     seed: int = 0,
     plots: str = "",
     env=None,
+    description_values: bool = False,
 ) -> list[dict]:
-    """Run `trials` randomized trials of each schedule; one result dict per schedule."""
+    """Run `trials` randomized trials of each schedule; one result dict per schedule.
+    `description_values`: keep the MJCF's own joint and contact values (another description)."""
     from sim.env import EnvConfig, Go1Env
     from sim.evaluation.policies import resolve_policy
     from sim.evaluation.rollout import rollout
@@ -114,6 +116,8 @@ def evaluate_schedules(
         per_trial = []
         for k in range(trials):
             dyn = trial_dynamics(seed, 100 + si, k)
+            if description_values:
+                dyn = dyn.with_description_values()
             trial = rollout(env, policy, schedule, dyn, seed=seed * 1000 + 500 + si * 100 + k)
             segments = segment_metrics(trial, schedule)
             per_trial.append(

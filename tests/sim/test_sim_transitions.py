@@ -67,3 +67,25 @@ def test_a_switch_inside_a_segment_is_counted() -> None:
     contacts = np.concatenate([_pattern(TROT, 250), _pattern(PACE, 250)])
     seg = segment_metrics(_trial(s, contacts, np.full(500, 0.5)), s)
     assert gait_switches(seg)["inside_segments"] >= 1
+
+
+def test_eval_cli_runs_transitions_on_another_description(tmp_path) -> None:
+    """`eval --suite transitions --model MJCF` end to end with an expert: the trot expert stands at
+    every stop, walks the other segments in trot, and never falls."""
+    import json
+
+    from diffuseloco_cli.main import main
+    from sim import constants as consts
+
+    variant = consts.MODEL_XML.parent / "go1_variant_damped_soft.xml"
+    out = tmp_path / "t.json"
+    argv = ["eval", "--policy", "expert:trot", "--suite", "transitions", "--trials", "1"]
+    argv += ["--model", str(variant), "--json", str(out), "--plots", str(tmp_path / "plots")]
+    assert main(argv) == 0
+    data = json.loads(out.read_text())
+    assert data["model"] == str(variant) and data["suite"] == "transitions"
+    stop_and_go = data["results"][0]
+    assert stop_and_go["stability_pct"] == 100.0
+    gaits = [s["gaits"] for s in stop_and_go["segments"]]
+    assert gaits[1] == {"stand": 1} and gaits[0] == {"trot": 1}
+    assert (tmp_path / "plots" / "stop_and_go_0.5_0_contacts.png").is_file()
