@@ -40,9 +40,7 @@ def _census(path: Path) -> str:
     lam = s.get("lambda")
     lam_txt = f"{lam['mean']:.2f} ± {lam['std']:.2f}" if lam else "—"
     mid = rep["mid"]["summary"]
-    fit = " / ".join(
-        f"{v['distance_median']:.2f}" for k, v in mid.items() if isinstance(v, dict)
-    )
+    fit = " / ".join(f"{v['distance_median']:.2f}" for k, v in mid.items() if isinstance(v, dict))
     return f"{near} | {s['between_share']:.0%} | {lam_txt} | {fit}"
 
 
@@ -55,7 +53,9 @@ def _paper(path: Path) -> str:
         ev = r["ev_pct_mean"]
         cells.append(f"{r['stability_pct']:.0f}/{'—' if ev is None else f'{ev:.0f}'}")
         for t in r["per_trial"]:
-            dominant[max(t["gait_share"], key=t["gait_share"].get) if t["gait_share"] else "none"] += 1
+            dominant[
+                max(t["gait_share"], key=t["gait_share"].get) if t["gait_share"] else "none"
+            ] += 1
     gaits = ", ".join(f"{g} {n}" for g, n in dominant.most_common())
     return f"{' '.join(cells)} ({gaits})"
 

@@ -43,7 +43,9 @@ def table(paths: list[Path], gaits: bool = False) -> str:
     lines = ["| goal | " + " | ".join(name for name, _ in runs) + " |"]
     lines.append("|---" * (len(runs) + 1) + "|")
     for i, goal in enumerate(goals):
-        lines.append(f"| {goal} | " + " | ".join(_cell(d["results"][i], gaits) for _, d in runs) + " |")
+        lines.append(
+            f"| {goal} | " + " | ".join(_cell(d["results"][i], gaits) for _, d in runs) + " |"
+        )
     lines.append(
         "| dominant gait per trial | " + " | ".join(_gaits(d["results"]) for _, d in runs) + " |"
     )
