@@ -31,7 +31,12 @@ def _standing_inputs(engine: InferenceEngine, vx: float) -> tuple[np.ndarray, ..
 
 def test_the_default_and_its_variants_ship() -> None:
     names = {p.name for p in SHIPPED}
-    assert {"go1_walk.onnx", "go1_walk_int8.onnx", "go1_walk_tf_rhc.onnx"} <= names
+    assert {
+        "go1_walk.onnx",
+        "go1_walk_int8.onnx",
+        "go1_walk_tf_rhc.onnx",
+        "go1_multiskill.onnx",
+    } <= names
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.name)
