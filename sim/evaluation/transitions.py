@@ -128,7 +128,7 @@ def evaluate_schedules(
                     "switches": gait_switches(segments),
                 }
             )
-            if plots and k < 2:
+            if plots:
                 plot_schedule_trial(trial, schedule, segments, plots, f"{schedule.name}_{k}")
         results.append(_aggregate(schedule, per_trial))
     return results
