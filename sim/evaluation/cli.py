@@ -216,20 +216,28 @@ def run_eval(args: argparse.Namespace) -> int:
         print(f"error: --video: {exc}")
         return 2
     print(markdown_table(args.policy, results))
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        payload = {
-            "policy": args.policy,
-            "via": via,
-            "suite": "custom" if args.goal else args.suite,
-            "seed": args.seed,
-            "model": args.model or None,
-            "results": results,
-        }
-        if served_info:
-            payload["served"] = served_info
-        Path(args.json).write_text(json.dumps(payload, indent=2))
+    _write_json(args, via, results, served_info)
     return 0
+
+
+def _write_json(
+    args: argparse.Namespace, via: str, results: list[dict], served_info: dict | None = None
+) -> None:
+    """The `--json` file of an eval run (any suite)."""
+    if not args.json:
+        return
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    payload = {
+        "policy": args.policy,
+        "via": via,
+        "suite": "custom" if args.goal else args.suite,
+        "seed": args.seed,
+        "model": args.model or None,
+        "results": results,
+    }
+    if served_info:
+        payload["served"] = served_info
+    Path(args.json).write_text(json.dumps(payload, indent=2))
 
 
 def _run_schedules(args: argparse.Namespace, schedules, served, via: str) -> int:
@@ -246,15 +254,5 @@ def _run_schedules(args: argparse.Namespace, schedules, served, via: str) -> int
             description_values=bool(args.model),
         )
     print(markdown_table(args.policy, results))
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        payload = {
-            "policy": args.policy,
-            "via": via,
-            "suite": args.suite,
-            "seed": args.seed,
-            "model": args.model or None,
-            "results": results,
-        }
-        Path(args.json).write_text(json.dumps(payload, indent=2))
+    _write_json(args, via, results)
     return 0
