@@ -6,6 +6,8 @@ proprioception only, with no base linear velocity, so that the same policy can r
 
 from __future__ import annotations
 
+import numpy as np
+
 # Joint order everywhere (MuJoCo Menagerie Go1): FR, FL, RR, RL x (hip, thigh, calf).
 LEGS: tuple[str, ...] = ("FR", "FL", "RR", "RL")
 JOINTS_PER_LEG: tuple[str, ...] = ("hip", "thigh", "calf")
@@ -29,6 +31,16 @@ ACTION_MODE = "absolute"
 # Goal g: forward velocity (m/s, base frame), yaw rate (rad/s), base height (m).
 GOAL_FIELDS: tuple[str, ...] = ("vx", "yaw_rate", "height")
 GOAL_DIM = len(GOAL_FIELDS)
+
+
+def is_stop_goal(goal):
+    """A goal asking to stand still: vx and yaw rate both exactly zero. `goal` (..., 3); a bool, or
+    a bool array over the leading axes. Experts stand on it, the collector writes it for stops, the
+    trainer counts restarts from it and the transitions suite expects a stand during it."""
+
+    g = np.asarray(goal)
+    return (g[..., 0] == 0.0) & (g[..., 1] == 0.0)
+
 
 # Hard sanity limits on any goal on the wire; a checkpoint's own (narrower) goal ranges live in its
 # metadata and are enforced by the control surface.

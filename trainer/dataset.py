@@ -29,6 +29,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from protocol.spaces import is_stop_goal
+
 logger = logging.getLogger(__name__)
 
 
@@ -174,7 +176,7 @@ def ticks_since_restart(goals: np.ndarray, episode_starts: np.ndarray) -> np.nda
     start that is t = 1. Row 0 of an episode has no earlier restart and gets a large value.
     """
     n = goals.shape[0]
-    stop = (goals[:, 0] == 0.0) & (goals[:, 1] == 0.0)
+    stop = is_stop_goal(goals)
     restart = np.zeros(n, dtype=bool)
     restart[1:] = stop[:-1] & ~stop[1:]
     restart[np.asarray(episode_starts, dtype=np.int64)] = True

@@ -35,11 +35,6 @@ def _goals(args: argparse.Namespace):
     return SUITES[args.suite]
 
 
-def _finite(x: float) -> float | None:
-    """NaN (undefined metric) becomes None so that the JSON stays strict."""
-    return float(x) if np.isfinite(x) else None
-
-
 def evaluate(
     policy_spec: str | Policy,
     goals,
@@ -95,8 +90,12 @@ def evaluate(
                     "fell": trial.fell,
                     "duration_s": trial.duration,
                     "distance_m": trial.distance,
-                    "ev_pct": _finite(metrics.velocity_error_pct(trial.time, measured, goal[col])),
-                    "rms_err": _finite(metrics.rms_error(trial.time, measured, goal[col])),
+                    "ev_pct": metrics.finite_or_none(
+                        metrics.velocity_error_pct(trial.time, measured, goal[col])
+                    ),
+                    "rms_err": metrics.finite_or_none(
+                        metrics.rms_error(trial.time, measured, goal[col])
+                    ),
                     "mean_vx": float(np.mean(trial.vx[trial.time > 3.0]))
                     if trial.duration > 3
                     else None,

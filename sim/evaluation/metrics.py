@@ -22,6 +22,11 @@ GAIT_GROUPS: dict[str, tuple[tuple[int, ...], ...]] = {
 _PAIRS = [(i, j) for i in range(4) for j in range(i + 1, 4)]
 
 
+def finite_or_none(x: float) -> float | None:
+    """NaN (an undefined metric) becomes None so that the JSON stays strict."""
+    return float(x) if np.isfinite(x) else None
+
+
 def tracked_quantity(goal: np.ndarray) -> str:
     """'yaw_rate' for a turn goal (non-zero yaw rate), else 'vx'."""
     return "yaw_rate" if abs(float(goal[1])) > 1e-9 else "vx"

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from protocol.spaces import is_stop_goal
 from sim.evaluation import metrics
 from sim.evaluation.rollout import Trial
 from sim.evaluation.suites import GoalSchedule
@@ -29,20 +30,12 @@ GAIT_COLORS = {
 }
 
 
-def _finite(x: float) -> float | None:
-    return float(x) if np.isfinite(x) else None
-
-
-def is_stop(goal) -> bool:
-    return float(goal[0]) == 0.0 and float(goal[1]) == 0.0
-
-
 def segment_metrics(trial: Trial, schedule: GoalSchedule, settle: float = SETTLE) -> list[dict]:
     """One dict per segment of `schedule` for a trial that ran it (possibly cut by a fall)."""
     rows = []
     for (start, end), (_, goal) in zip(schedule.boundaries(), schedule.segments, strict=True):
         sel = (trial.time > start + settle) & (trial.time <= end)
-        stop = is_stop(goal)
+        stop = bool(is_stop_goal(goal))
         quantity = metrics.tracked_quantity(np.asarray(goal))
         measured = trial.vx if quantity == "vx" else trial.yaw_rate
         col = 0 if quantity == "vx" else 1
@@ -63,7 +56,7 @@ def segment_metrics(trial: Trial, schedule: GoalSchedule, settle: float = SETTLE
             row["mean_vx"] = float(np.mean(trial.vx[sel]))
             row["mean_yaw_rate"] = float(np.mean(trial.yaw_rate[sel]))
             if not stop:
-                row["ev_pct"] = _finite(
+                row["ev_pct"] = metrics.finite_or_none(
                     abs(float(np.mean(measured[sel])) - goal[col]) / abs(goal[col]) * 100.0
                 )
             row["gait"] = metrics.classify_gait(trial.contacts[sel])
@@ -146,7 +139,7 @@ def _aggregate(schedule: GoalSchedule, per_trial: list[dict]) -> dict:
         seg_rows.append(
             {
                 "goal": list(map(float, goal)),
-                "stop": is_stop(goal),
+                "stop": bool(is_stop_goal(goal)),
                 "completed": sum(c["completed"] for c in cells),
                 "ev_pct_mean": float(np.mean(evs)) if evs else None,
                 "mean_speed": _mean([c["mean_vx"] for c in cells if c["completed"]]),

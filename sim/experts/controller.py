@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from protocol.spaces import CONTROL_DT
+from protocol.spaces import CONTROL_DT, is_stop_goal
 from sim import constants as consts
 from sim.env import TrueState
 from sim.experts import kinematics as kin
@@ -59,11 +59,6 @@ class FeedbackGains:
 
 
 STOP_COMMAND = 0.05  # m/s and rad/s: a slewed command this small may come to a stand
-
-
-def is_stop_goal(goal: np.ndarray) -> bool:
-    """A goal asking to stand still: zero forward velocity and zero yaw rate."""
-    return float(goal[0]) == 0.0 and float(goal[1]) == 0.0
 
 
 class ModelBasedGait:
@@ -157,7 +152,7 @@ class ModelBasedGait:
         v_eff, yaw_eff, v_meas = self._velocity_commands(truth, vx_cmd, yaw_cmd)
         ext = self._leg_extension(truth, height_cmd)
 
-        stop = is_stop_goal(goal)
+        stop = bool(is_stop_goal(goal))
         if self.standing and not stop:  # leave the stand as from a fresh start
             self.standing = False
             self.clock.reset(gait.start_phase)
