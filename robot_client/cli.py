@@ -46,7 +46,9 @@ def _resolve_robot_id(value: str) -> str:
 
 def _robot(args: argparse.Namespace) -> int:
     if args.video:
-        os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported
+        from sim.evaluation.video import prepare_gl
+
+        prepare_gl()
     import zenoh
 
     from robot_client.config import RobotClientConfig

@@ -34,6 +34,11 @@ def _collect(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
+    if args.video:
+        # MuJoCo picks its GL backend when first imported, and sim.evaluation.cli imports it.
+        from sim.evaluation.video import prepare_gl
+
+        prepare_gl()
     from sim.evaluation.cli import run_eval
 
     return run_eval(args)

@@ -177,10 +177,6 @@ def _served_info(policy) -> dict:
 
 
 def run_eval(args: argparse.Namespace) -> int:
-    if args.video:
-        from sim.evaluation.video import prepare_gl
-
-        prepare_gl()
     from sim.evaluation.video import VideoUnavailable
 
     goals = _goals(args)

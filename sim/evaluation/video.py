@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 
@@ -11,7 +12,13 @@ class VideoUnavailable(RuntimeError):
 
 
 def prepare_gl() -> None:
-    """Pick a headless GL backend before mujoco is imported (osmesa unless the user chose)."""
+    """Pick a headless GL backend (osmesa unless the user chose). MuJoCo reads MUJOCO_GL once, when
+    it is first imported, so a command must call this before anything imports mujoco."""
+    if "mujoco" in sys.modules and "MUJOCO_GL" not in os.environ:
+        raise VideoUnavailable(
+            "mujoco was imported before a GL backend was chosen; call prepare_gl() first "
+            "or set MUJOCO_GL=osmesa (or egl) in the environment"
+        )
     os.environ.setdefault("MUJOCO_GL", "osmesa")
     if os.environ["MUJOCO_GL"] == "osmesa":
         os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
