@@ -9,7 +9,8 @@ from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from protocol.version import PACKAGE_VERSION
-from server.api import checkpoints, events, health, metrics, page, robots
+from server.api import checkpoints, docs, events, health, metrics, page, robots
+from server.api.docs import ASSETS_URL, swagger_assets_dir
 from server.api.page import STATIC_DIR
 from server.context import ServerContext
 from server.errors import (
@@ -54,6 +55,8 @@ def create_app(context: ServerContext) -> FastAPI:
         version=PACKAGE_VERSION,
         description="Goals, checkpoints and live status of a DiffuseLoco inference server. "
         "Mutating calls need `Authorization: Bearer $DIFFUSELOCO_API_TOKEN`.",
+        docs_url=None,  # server.api.docs serves /docs from local assets instead of a CDN
+        redoc_url=None,
     )
     app.state.context = context
 
@@ -92,7 +95,8 @@ def create_app(context: ServerContext) -> FastAPI:
             )
         return await call_next(request)
 
-    for module in (health, robots, checkpoints, metrics, events, page):
+    for module in (health, robots, checkpoints, metrics, events, page, docs):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    app.mount(ASSETS_URL, StaticFiles(directory=swagger_assets_dir()), name="docs-assets")
     return app

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import queue
+import re
 import threading
 import time
 from collections.abc import Callable
@@ -289,10 +290,24 @@ def test_openapi_and_page(server: RunningServer) -> None:
             "/checkpoints/{name}/activate",
             "/status",
         } <= set(paths)
-        assert http.get("/docs").status_code == 200
         page = http.get("/")
         assert page.status_code == 200 and "diffuseloco" in page.text
         assert http.get("/static/app.js").status_code == 200
+
+
+def test_docs_page_is_served_from_this_server(server: RunningServer) -> None:
+    """/docs needs no CDN: every script and stylesheet it names is served here, and non-empty."""
+    with client(server) as http:
+        docs = http.get("/docs")
+        assert docs.status_code == 200
+        refs = re.findall(r'(?:src|href)="([^"]+)"', docs.text)
+        assert "/docs-assets/swagger-ui-bundle.js" in refs and "/static/docs.js" in refs
+        assert "<script>" not in docs.text, "no inline script: the page must pass script-src 'self'"
+        for ref in refs:
+            assert ref.startswith("/"), f"{ref} leaves this server"
+            asset = http.get(ref)
+            assert asset.status_code == 200 and len(asset.content) > 100, ref
+        assert "SwaggerUIBundle" in http.get("/docs-assets/swagger-ui-bundle.js").text
 
 
 def test_telemetry_shows_in_status(server: RunningServer, robot_session: Any) -> None:
