@@ -29,7 +29,7 @@ from protocol.messages import (
     RobotState,
     Telemetry,
 )
-from protocol.spaces import ACTION_DIM, GOAL_DIM, STATE_DIM
+from protocol.spaces import ACTION_DIM, GAIT_LABELS, GOAL_DIM, NUM_JOINTS, STATE_DIM
 from protocol.version import PROTOCOL_VERSION
 
 MAX_PAYLOAD_BYTES = 64 * 1024  # a request with h=8 is ~1.5 KB; this leaves room for h up to 64
@@ -160,6 +160,10 @@ _SCHEMAS: dict[type, dict[str, Any]] = {
         "mode_changes": _Counts(),
         "checkpoint_id": _Str(128),
         "fallen": _Bool(),
+        "base_pos": _Array((3,)),
+        "base_quat": _Array((4,)),
+        "joint_pos": _Array((NUM_JOINTS,)),
+        "gait": _Str(16, ("",) + GAIT_LABELS),
     },
     CheckpointInfo: {
         "name": _Str(255),

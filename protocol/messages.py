@@ -12,6 +12,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from protocol.spaces import NUM_JOINTS
 from protocol.version import PROTOCOL_VERSION
 
 
@@ -122,6 +123,15 @@ class Telemetry:
     mode_changes: dict[str, int] = field(default_factory=dict)  # entries into each mode
     checkpoint_id: str = ""
     fallen: bool = False
+    # For drawing the robot (optional: a sender without them reads as the origin pose, joints at 0).
+    base_pos: np.ndarray = field(default_factory=lambda: np.zeros(3, np.float32))  # (3,) world, m
+    base_quat: np.ndarray = field(  # (4,) wxyz, world_from_body
+        default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0], np.float32)
+    )
+    joint_pos: np.ndarray = field(  # (NUM_JOINTS,) rad, JOINT_NAMES order
+        default_factory=lambda: np.zeros(NUM_JOINTS, np.float32)
+    )
+    gait: str = ""  # GAIT_LABELS value over the last second of contacts; "" when not known
     version: int = PROTOCOL_VERSION
 
 

@@ -28,6 +28,9 @@ STATE_DIM = sum(size for _, size in STATE_LAYOUT)  # 30
 ACTION_DIM = NUM_JOINTS
 ACTION_MODE = "absolute"
 
+# Gaits a contact pattern is classified as (sim.evaluation.metrics.classify_gait), e.g. in telemetry.
+GAIT_LABELS: tuple[str, ...] = ("stand", "trot", "pace", "bound", "pronk")
+
 # Goal g: forward velocity (m/s, base frame), yaw rate (rad/s), base height (m).
 GOAL_FIELDS: tuple[str, ...] = ("vx", "yaw_rate", "height")
 GOAL_DIM = len(GOAL_FIELDS)

@@ -30,6 +30,7 @@ from protocol.messages import InferenceRequest, RobotMode, RobotState, Telemetry
 from protocol.spaces import NUM_JOINTS
 from robot_client.clock import Clock, LockstepClock, RealTimeClock
 from robot_client.config import RobotClientConfig
+from robot_client.gait_monitor import GaitMonitor
 from robot_client.modes import Decision, ModeMachine, joint_limits
 from robot_client.plan_buffer import Plan, PlanBuffer, Verdict
 from robot_client.records import RunSummary, TickRecord
@@ -82,6 +83,7 @@ class RobotClient:
         low, high = joint_limits()
         self.modes = ModeMachine(config.safety, self.stand_action, float(self.env.kp), low, high)
         self.history = ProprioHistory(config.history, self.stand_action)
+        self.gait = GaitMonitor()
         self.buffer = PlanBuffer()
         self.episode = -1
         self.seq = 0
@@ -221,6 +223,7 @@ class RobotClient:
         self._request_for_tick.clear()
         self._episode_first_seq = self.seq + 1
         self.modes.reset(self._obs.state[_Q])
+        self.gait.reset()
         self._episode_start_xy = self._base_xy()
         if self._summary is not None:
             self._summary.episodes += 1
@@ -340,6 +343,10 @@ class RobotClient:
                 mode_changes=dict(self.modes.mode_changes),
                 checkpoint_id=self.checkpoint_id,
                 fallen=bool(obs.fallen),
+                base_pos=np.asarray(obs.base_pos, dtype=np.float32),
+                base_quat=np.asarray(obs.base_quat, dtype=np.float32),
+                joint_pos=np.asarray(obs.joint_pos, dtype=np.float32),
+                gait=self.gait.push(obs.foot_contacts),
             )
         )
 

@@ -44,6 +44,10 @@ def telemetry_dict(t: Telemetry) -> dict[str, Any]:
         "mode_changes": dict(t.mode_changes),
         "checkpoint_id": t.checkpoint_id,
         "fallen": t.fallen,
+        "base_pos": [float(v) for v in np.asarray(t.base_pos)],
+        "base_quat": [float(v) for v in np.asarray(t.base_quat)],
+        "joint_pos": [float(v) for v in np.asarray(t.joint_pos)],
+        "gait": t.gait,
     }
 
 

@@ -76,6 +76,10 @@ class Observation:
     fallen: bool
     tick: int
     time: float  # s since tick 0
+    # True pose, for drawing the robot (telemetry), never for a policy.
+    base_pos: np.ndarray  # (3,) world, m
+    base_quat: np.ndarray  # (4,) wxyz, world_from_body
+    joint_pos: np.ndarray  # (12,) rad, without sensor noise
 
 
 @dataclass
@@ -310,4 +314,7 @@ class Go1Env:
             fallen=bool(fallen),
             tick=self.tick,
             time=self.tick * self.config.control_dt,
+            base_pos=d.qpos[self._root_qpos : self._root_qpos + 3].copy(),
+            base_quat=d.qpos[self._root_qpos + 3 : self._root_qpos + 7].copy(),
+            joint_pos=q.copy(),
         )

@@ -26,7 +26,7 @@ from protocol import (
     encode,
 )
 from protocol.codec import MAX_PAYLOAD_BYTES
-from protocol.spaces import ACTION_DIM, GOAL_DIM, STATE_DIM
+from protocol.spaces import ACTION_DIM, GAIT_LABELS, GOAL_DIM, NUM_JOINTS, STATE_DIM
 
 ids = st.from_regex(r"[A-Za-z0-9][A-Za-z0-9_.\-]{0,20}", fullmatch=True)
 finite32 = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False, width=32)
@@ -112,6 +112,10 @@ telemetries = st.builds(
     mode_changes=st.dictionaries(st.sampled_from(["policy", "plan_buffer", "safe"]), counts),
     checkpoint_id=st.text(max_size=40),
     fallen=st.booleans(),
+    base_pos=arrays(3),
+    base_quat=arrays(4),
+    joint_pos=arrays(NUM_JOINTS),
+    gait=st.sampled_from(("",) + GAIT_LABELS),
 )
 checkpoint_infos = st.builds(
     CheckpointInfo,
@@ -265,6 +269,47 @@ def test_bad_requests_get_stable_codes(payload: bytes, code: ErrorCode) -> None:
     with pytest.raises(ProtocolError) as info:
         decode(payload, InferenceRequest)
     assert info.value.code is code
+
+
+def test_telemetry_from_an_older_sender_decodes_with_the_pose_defaults() -> None:
+    """The pose and gait fields are additive: a sender that predates them still decodes."""
+    t = Telemetry(
+        "go1",
+        3,
+        1.0,
+        np.zeros(3, np.float32),
+        np.zeros(3, np.float32),
+        np.zeros(GOAL_DIM, np.float32),
+        [True] * 4,
+        "policy",
+        2.0,
+        0,
+    )
+    body = msgpack.unpackb(encode(t))
+    for name in ("base_pos", "base_quat", "joint_pos", "gait"):
+        del body[name]
+    old = decode(msgpack.packb(body), Telemetry)
+    assert old.base_quat.tolist() == [1.0, 0.0, 0.0, 0.0] and old.gait == ""
+    assert old.joint_pos.shape == (NUM_JOINTS,) and not old.base_pos.any()
+
+
+def test_unknown_gait_label_is_refused() -> None:
+    t = Telemetry(
+        "go1",
+        3,
+        1.0,
+        np.zeros(3, np.float32),
+        np.zeros(3, np.float32),
+        np.zeros(GOAL_DIM, np.float32),
+        [True] * 4,
+        "policy",
+        2.0,
+        0,
+        gait="gallop",
+    )
+    with pytest.raises(ProtocolError) as info:
+        decode(encode(t), Telemetry)
+    assert info.value.code is ErrorCode.OUT_OF_RANGE
 
 
 def test_missing_field() -> None:

@@ -86,6 +86,11 @@ def test_state_telemetry_and_liveliness_are_published(scripted_policy, zenoh_con
     np.testing.assert_allclose(
         telemetry[5].base_lin_vel, summary.records[5].base_lin_vel, atol=1e-6
     )
+    # the pose the page draws: the trunk stands near 0.27 m, unit quaternion, joints near home
+    last = telemetry[-1]
+    assert 0.15 < last.base_pos[2] < 0.4 and abs(np.linalg.norm(last.base_quat) - 1) < 1e-5
+    np.testing.assert_allclose(last.joint_pos, summary.records[-1].state[:12], atol=0.2)
+    assert last.gait == "" and len(telemetry) < 50  # no full one-second window yet
 
 
 def test_recorder_writes_a_readable_dataset(
