@@ -17,6 +17,7 @@ import json
 import logging
 import os
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
@@ -71,6 +72,16 @@ def find_checkpoint(requested: str) -> Path:
         f"no checkpoint: expected {DEFAULT_CHECKPOINT} (or pass --checkpoint PATH); "
         f"found {[str(p) for p in found]}. Train and export one with `diffuseloco train` / `export`."
     )
+
+
+def stage_checkpoints(checkpoint: Path, directory: Path) -> list[str]:
+    """Copy every shipped checkpoint (checkpoints/*.onnx) and `checkpoint` into the demo's own
+    checkpoint folder, so each can be activated from the control page; returns the names there."""
+    sources = {p.name: p for p in sorted(DEFAULT_CHECKPOINT.parent.glob("*.onnx")) if p.is_file()}
+    sources.setdefault(checkpoint.name, checkpoint)
+    for name, source in sources.items():
+        shutil.copyfile(source, directory / name)
+    return sorted(sources)
 
 
 def port_free(port: int) -> bool:
@@ -195,6 +206,7 @@ def run_demo(config: DemoConfig) -> int:
     token = secrets.token_urlsafe(24)
     stop = stop_on_signals()
     with tempfile.TemporaryDirectory(prefix="diffuseloco-demo-") as ckpt_dir:
+        stage_checkpoints(checkpoint, Path(ckpt_dir))
         proc = start_server_process(checkpoint, http_port, endpoint, token, ckpt_dir)
         try:
             print(f"starting the server with {checkpoint.name} ...", flush=True)

@@ -140,6 +140,8 @@ def build_metadata(
         "default_goal": dataset_info.get("default_goal") or DEFAULT_GOAL,
         "train_config": config.to_dict(),
         "dataset_fingerprint": dataset_info.get("fingerprint") or "none",
+        # the experts whose gaits the model saw (the control page lists them)
+        "trained_gaits": list(config.train.experts or dataset_info.get("expert_names") or []),
         "stand_action": dataset_info.get("stand_action") or list(HOME_POSE),
         "name": name,
         "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),

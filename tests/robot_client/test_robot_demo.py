@@ -25,3 +25,20 @@ def test_demo_runs_and_prints_a_summary(tmp_path) -> None:
     assert "robot go1: 150 ticks" in out
     assert "checkpoints ['" in out  # replies from the server arrived
     assert "last goal [0.5, 0.0, 0.27]" in out  # the first goal went through the control surface
+
+
+def test_demo_stages_every_shipped_checkpoint(tmp_path, monkeypatch) -> None:
+    """All shipped checkpoints sit in the demo's folder, so the page can activate each one."""
+    from robot_client.demo import stage_checkpoints
+
+    monkeypatch.chdir(REPO)
+    shipped = sorted(p.name for p in (REPO / "checkpoints").glob("*.onnx"))
+    assert "go1_walk.onnx" in shipped and len(shipped) >= 2
+    staged = tmp_path / "staged"
+    staged.mkdir()
+    extra = onnx_models.build_checkpoint(tmp_path / "mine.onnx", history=8)
+    names = stage_checkpoints(extra, staged)
+    assert names == sorted([*shipped, "mine.onnx"])
+    assert sorted(p.name for p in staged.glob("*.onnx")) == names
+    walk = (REPO / "checkpoints" / "go1_walk.onnx").read_bytes()
+    assert (staged / "go1_walk.onnx").read_bytes() == walk

@@ -103,6 +103,7 @@ def test_export_run_from_a_training_run(synthetic_zarr, tmp_path) -> None:
     assert meta["dataset_fingerprint"] == "synthetic-test" and meta["sampler"] == "ddim"
     assert meta["pd_gains"] == {"kp": 40.0, "kd": 1.0}
     assert meta["train_config"]["name"] == "tiny"
+    assert meta["trained_gaits"] == ["toy-trot"]  # the dataset's experts, for the control page
 
 
 def test_int8_weights_quantize_only_the_per_step_matrices(tmp_path) -> None:
