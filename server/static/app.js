@@ -1,9 +1,10 @@
-// diffuseloco operator page: goals per robot, checkpoints, live telemetry over SSE. No build step.
+// diffuseloco operator page: goals per robot, checkpoints, live telemetry over SSE: a 3D view
+// (view3d.js) and plots (plots.js) per robot. No build step.
 "use strict";
 
 const GOAL_FIELDS = ["vx", "yaw_rate", "height"];
-const HISTORY = 250; // telemetry points kept per robot plot
-const state = { checkpoint: null, robots: new Map() };
+// model: GET /robot-model (the geoms the 3D view draws); names: checkpoint id -> name
+const state = { checkpoint: null, robots: new Map(), model: null, names: new Map() };
 
 const $ = (sel, root = document) => root.querySelector(sel);
 
@@ -46,23 +47,36 @@ function setCheckpoint(cp) {
   for (const robot of state.robots.values()) applyRanges(robot);
 }
 
+function trainedGaits(m) {
+  if (Array.isArray(m.trained_gaits) && m.trained_gaits.length) return m.trained_gaits.join(", ");
+  const experts = m.train_config && m.train_config.train && m.train_config.train.experts;
+  return Array.isArray(experts) && experts.length ? experts.join(", ") : "not recorded";
+}
+
 async function loadCheckpoints() {
   const list = await api("GET", "/checkpoints");
   const body = $("#checkpoints tbody");
   body.replaceChildren();
   for (const cp of list) {
+    state.names.set(cp.checkpoint_id, cp.name);
     const tr = document.createElement("tr");
+    tr.dataset.name = cp.name;
+    if (cp.active) tr.className = "active-row";
     const m = cp.metadata || {};
-    const cells = [cp.name, cp.checkpoint_id,
-      m.invalid ? "invalid" : `${m.history} / ${m.horizon} / ${m.sampling_steps}`, m.sampler || ""];
-    for (const text of cells) {
+    const cells = m.invalid
+      ? [[cp.name], [cp.checkpoint_id], [`invalid: ${m.invalid}`], [""], [""], [""], [""]]
+      : [[cp.name], [cp.checkpoint_id], [m.sampler || ""], [String(m.sampling_steps ?? ""), "num"],
+        [`${(cp.size_bytes / 1e6).toFixed(2)} MB`, "num"], [trainedGaits(m)], [`${m.history} / ${m.horizon}`, "num"]];
+    for (const [text, cls] of cells) {
       const td = document.createElement("td");
       td.textContent = text;
+      if (cls) td.className = cls;
       tr.appendChild(td);
     }
     const td = document.createElement("td");
     if (cp.active) {
       td.textContent = "active";
+      td.className = "active";
     } else {
       const button = document.createElement("button");
       button.textContent = "activate";
@@ -108,7 +122,10 @@ function ensureRobot(robotId) {
   const el = $("#robot-template").content.firstElementChild.cloneNode(true);
   el.dataset.robot = robotId;
   $(".robot-id", el).textContent = robotId;
-  robot = { id: robotId, el, sliders: {}, history: [], goal: null, timer: null };
+  robot = {
+    id: robotId, el, sliders: {}, goal: null, timer: null, view: null,
+    plots: new TelemetryPlots($("canvas.plots", el)),
+  };
   for (const field of GOAL_FIELDS) {
     const row = document.createElement("div");
     const label = document.createElement("label");
@@ -166,6 +183,11 @@ async function sendGoal(robot) {
   }
 }
 
+function checkpointLabel(id) {
+  if (!id) return "no checkpoint yet";
+  return `checkpoint ${state.names.get(id) || "?"} (${id})`;
+}
+
 function onTelemetry(t) {
   const robot = ensureRobot(t.robot_id);
   const el = robot.el;
@@ -177,33 +199,15 @@ function onTelemetry(t) {
   $(".measured-yaw", el).textContent = t.base_ang_vel[2].toFixed(2);
   $(".misses", el).textContent = t.deadline_misses;
   $(".tick", el).textContent = t.tick;
-  robot.history.push([t.goal[0], t.base_lin_vel[0], t.goal[1], t.base_ang_vel[2]]);
-  if (robot.history.length > HISTORY) robot.history.shift();
-  draw(robot);
-}
-
-function draw(robot) {
-  const canvas = $("canvas", robot.el);
-  const ctx = canvas.getContext("2d");
-  const w = canvas.width, h = canvas.height;
-  ctx.clearRect(0, 0, w, h);
-  let lo = -0.5, hi = 1.0;
-  for (const row of robot.history) for (const v of row) { lo = Math.min(lo, v); hi = Math.max(hi, v); }
-  const y = (v) => h - 4 - ((v - lo) / (hi - lo || 1)) * (h - 8);
-  ctx.strokeStyle = "#eee";
-  ctx.beginPath(); ctx.moveTo(0, y(0)); ctx.lineTo(w, y(0)); ctx.stroke();
-  const series = [["#1565c0", 0, []], ["#e65100", 1, []], ["#2e7d32", 2, [4, 3]], ["#6a1b9a", 3, [4, 3]]];
-  for (const [color, idx, dash] of series) {
-    ctx.strokeStyle = color;
-    ctx.setLineDash(dash);
-    ctx.beginPath();
-    robot.history.forEach((row, i) => {
-      const x = (i / (HISTORY - 1)) * w;
-      if (i === 0) ctx.moveTo(x, y(row[idx])); else ctx.lineTo(x, y(row[idx]));
-    });
-    ctx.stroke();
+  $(".gait", el).textContent = t.gait || "–";
+  const label = checkpointLabel(t.checkpoint_id);
+  if (t.checkpoint_id && !state.names.has(t.checkpoint_id)) {
+    state.names.set(t.checkpoint_id, "?");
+    loadCheckpoints().catch((err) => say(err.message)); // a checkpoint this page has not listed
   }
-  ctx.setLineDash([]);
+  robot.plots.push(t, state.names.get(t.checkpoint_id) || t.checkpoint_id);
+  if (!robot.view && state.model) robot.view = new RobotView($("canvas.view3d", el), state.model);
+  if (robot.view) robot.view.update(t, label);
 }
 
 // Wiring ------------------------------------------------------------------------------------
@@ -251,7 +255,10 @@ function init() {
     const id = $("#new-robot").value.trim();
     if (/^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$/.test(id)) ensureRobot(id); else say("robot ids: letters, digits, _ . -");
   });
-  loadStatus().then(loadCheckpoints).catch((err) => say(err.message)).finally(connectEvents);
+  const model = api("GET", "/robot-model").then((m) => { state.model = m; })
+    .catch((err) => say(`no 3D view: ${err.message}`));
+  loadStatus().then(loadCheckpoints).then(() => model)
+    .catch((err) => say(err.message)).finally(connectEvents);
 }
 
 init();
