@@ -44,7 +44,23 @@ def _resolve_robot_id(value: str) -> str:
     return socket.gethostname() if value == "auto" else value
 
 
+def _rerun_missing(target: str, command: str) -> bool:
+    """True (after saying how to install it) when `--rerun` is asked for without the extra."""
+    if not target:
+        return False
+    from sim.rerun_log import require_rerun
+
+    try:
+        require_rerun()
+    except RuntimeError as exc:
+        print(f"diffuseloco {command}: {exc}", file=sys.stderr)
+        return True
+    return False
+
+
 def _robot(args: argparse.Namespace) -> int:
+    if _rerun_missing(args.rerun, "robot"):
+        return 2
     if args.video:
         from sim.evaluation.video import prepare_gl
 
@@ -70,6 +86,7 @@ def _robot(args: argparse.Namespace) -> int:
             episode_ticks=args.episode_ticks or None,
             keep_records=False,
             video_path=args.video or None,
+            rerun=args.rerun,
         )
     except ValueError as exc:
         print(f"diffuseloco robot: {exc}", file=sys.stderr)
@@ -113,6 +130,8 @@ def _record(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from robot_client.demo import DemoConfig, run_demo
 
+    if _rerun_missing(args.rerun, "demo"):
+        return 2
     try:
         config = DemoConfig(
             checkpoint=args.checkpoint,
@@ -123,6 +142,7 @@ def _demo(args: argparse.Namespace) -> int:
             vx=args.vx,
             realtime_factor=args.realtime_factor,
             seed=args.seed,
+            rerun=args.rerun,
         )
     except ValueError as exc:
         print(f"diffuseloco demo: {exc}", file=sys.stderr)
@@ -159,6 +179,11 @@ def register(sub: Any) -> None:
         "--duration", type=float, default=0.0, help="simulated seconds; 0 = until Ctrl-C"
     )
     p.add_argument("--video", default="", help="write an MP4 of the run here (rendered at the end)")
+    p.add_argument(
+        "--rerun",
+        default="",
+        help="log the run for the Rerun viewer: FILE.rrd or a rerun+http:// viewer address (extra: rerun)",
+    )
     p.add_argument("--seed", type=int, default=int(_env("SEED", "0")), help="episode e uses seed+e")
     p.add_argument(
         "--history",
@@ -213,4 +238,9 @@ def register(sub: Any) -> None:
     )
     d.add_argument("--realtime-factor", type=float, default=1.0)
     d.add_argument("--seed", type=int, default=0)
+    d.add_argument(
+        "--rerun",
+        default="",
+        help="log the run for the Rerun viewer: FILE.rrd or a rerun+http:// viewer address (extra: rerun)",
+    )
     d.set_defaults(func=_demo)

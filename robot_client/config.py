@@ -36,6 +36,7 @@ class RobotClientConfig:
     keep_records: bool = True  # per-tick records in the run summary (tests, evaluation)
     video_path: str | None = None  # write an MP4 of the run (offscreen rendering)
     video_fps: int = 25
+    rerun: str = ""  # log the run for the Rerun viewer: a .rrd path or a rerun+http:// address
     control_dt: float = CONTROL_DT
 
     def __post_init__(self) -> None:

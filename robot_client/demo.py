@@ -47,6 +47,7 @@ class DemoConfig:
     vx: float = 0.5  # m/s, first goal (clipped to the checkpoint's range)
     realtime_factor: float = 1.0
     seed: int = 0
+    rerun: str = ""  # log the robot for the Rerun viewer: a .rrd path or a rerun+http:// address
 
     def __post_init__(self) -> None:
         for name in ("http_port", "zenoh_port"):
@@ -222,6 +223,7 @@ def run_demo(config: DemoConfig) -> int:
                 realtime_factor=config.realtime_factor,
                 seed=config.seed,
                 keep_records=False,
+                rerun=config.rerun,
             )
             goal = _first_goal(metadata, config.vx)
             _print_banner(url, token, config.robot_id, active, goal, metadata)

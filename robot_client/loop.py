@@ -100,6 +100,7 @@ class RobotClient:
         self._episode_start_xy = np.zeros(2)
         self._summary: RunSummary | None = None
         self._video: Any = None
+        self._rerun: Any = None
 
     # ----------------------------------------------------------------- public
     def run(
@@ -122,6 +123,10 @@ class RobotClient:
             from robot_client.video import VideoWriter
 
             self._video = VideoWriter(self.config.video_path, self.env, self.config)
+        if self.config.rerun and self._rerun is None:
+            from sim.rerun_log import RerunLog
+
+            self._rerun = RerunLog(self.config.rerun)
         if self.config.startup_wait > 0 and not self.transport.wait_for_policy(
             self.config.startup_wait, stop
         ):
@@ -147,6 +152,9 @@ class RobotClient:
             if self._video is not None:
                 self._video.close()
                 self._video = None
+            if self._rerun is not None:
+                self._rerun.close()
+                self._rerun = None
         return summary
 
     def close(self) -> None:
@@ -186,6 +194,8 @@ class RobotClient:
         summary.distance_m += speed_xy * self.config.control_dt
         if self._video is not None:
             self._video.maybe_capture(index)
+        if self._rerun is not None:
+            self._log_rerun(index, obs, decision, goal)
         self._prev_action = decision.action
         self._obs = self.env.step(decision.action)
         self._t = t + 1
@@ -349,6 +359,25 @@ class RobotClient:
                 gait=self.gait.push(obs.foot_contacts),
             )
         )
+
+    def _log_rerun(self, index: int, obs: Any, decision: Decision, goal: np.ndarray) -> None:
+        from sim.rerun_log import RobotSample
+
+        sample = RobotSample(
+            tick=index,  # ticks since the run began: episodes restart `t`, the timeline must not
+            time=index * self.config.control_dt,
+            base_pos=obs.base_pos,
+            base_quat=obs.base_quat,
+            joint_pos=obs.joint_pos,
+            joint_target=decision.action,
+            base_lin_vel=obs.base_lin_vel_body,
+            base_ang_vel=obs.base_ang_vel_body,
+            goal=goal,
+            contacts=obs.foot_contacts,
+            mode=decision.mode.value,
+            latency_ms=float(self.latency_ms),
+        )
+        self._rerun.log(self.config.robot_id, sample)
 
     def _record(
         self,

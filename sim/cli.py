@@ -102,6 +102,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--push", action="store_true", help="random base-velocity kicks")
     e.add_argument("--nominal", action="store_true", help="nominal dynamics (no randomization)")
     e.add_argument("--video", default="", help="write an mp4 of the first trial")
+    e.add_argument(
+        "--rerun",
+        default="",
+        help="log every trial for the Rerun viewer: FILE.rrd or a rerun+http:// address (extra: rerun)",
+    )
     e.add_argument("--plots", default="", help="directory for contact-map and velocity plots")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument(

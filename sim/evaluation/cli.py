@@ -48,9 +48,11 @@ def evaluate(
     plots: str = "",
     video: str = "",
     model: str = "",
+    rerun: str = "",
 ) -> list[dict]:
     """Run `trials` trials per goal; returns one result dict per goal (see the JSON layout).
-    `model`: another Go1 MJCF (same joint, actuator, site and geom names) to evaluate on."""
+    `model`: another Go1 MJCF (same joint, actuator, site and geom names) to evaluate on.
+    `rerun`: log every trial (entity `{goal name}/trial_{k}`) to this .rrd file or viewer."""
     from sim.evaluation import metrics
     from sim.evaluation.policies import resolve_policy
     from sim.evaluation.rollout import rollout
@@ -58,6 +60,11 @@ def evaluate(
 
     env = make_env(model)
     policy = resolve_policy(policy_spec) if isinstance(policy_spec, str) else policy_spec
+    rerun_log = None
+    if rerun:
+        from sim.rerun_log import RerunLog
+
+        rerun_log = RerunLog(rerun)
     results = []
     for gi, sg in enumerate(goals):
         goal = np.array(sg.goal)
@@ -73,6 +80,11 @@ def evaluate(
                 from sim.evaluation.video import VideoRecorder
 
                 recorder = VideoRecorder(env)
+            hooks = [recorder] if recorder is not None else []
+            if rerun_log is not None:
+                from sim.rerun_log import TrialLogger
+
+                hooks.append(TrialLogger(rerun_log, f"{sg.name}/trial_{k}", goal, policy))
             trial = rollout(
                 env,
                 policy,
@@ -80,7 +92,7 @@ def evaluate(
                 dyn,
                 seed=seed * 1000 + gi * 100 + k,
                 max_time=duration,
-                on_step=recorder,
+                on_step=_all_of(hooks),
             )
             if recorder is not None:
                 logger.info("video written to %s", recorder.save(video))
@@ -133,6 +145,8 @@ def evaluate(
                 "per_trial": per_trial,
             }
         )
+    if rerun_log is not None:
+        rerun_log.close()
     return results
 
 
@@ -165,6 +179,18 @@ def markdown_table(policy: str, results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _all_of(hooks: list):
+    """One `on_step` hook that calls each of `hooks` (None when there are none)."""
+    if not hooks:
+        return None
+
+    def call(env, obs) -> None:
+        for hook in hooks:
+            hook(env, obs)
+
+    return call
+
+
 def _served_info(policy) -> dict:
     """Which checkpoints answered, and the round trips, of a policy served over Zenoh."""
     rtt = np.asarray(getattr(policy, "round_trip_ms", []) or [np.nan])
@@ -189,7 +215,18 @@ def run_eval(args: argparse.Namespace) -> int:
     from sim.evaluation.suites import GoalSchedule
 
     if any(isinstance(g, GoalSchedule) for g in goals):
+        if args.rerun:
+            print("error: --rerun logs goal suites; schedule suites are not supported yet")
+            return 2
         return _run_schedules(args, goals, served, via)
+    if args.rerun:
+        from sim.rerun_log import require_rerun
+
+        try:
+            require_rerun()
+        except RuntimeError as exc:
+            print(f"error: {exc}")
+            return 2
     try:
         with served as policy:
             results = evaluate(
@@ -205,6 +242,7 @@ def run_eval(args: argparse.Namespace) -> int:
                 plots=args.plots,
                 video=args.video,
                 model=args.model,
+                rerun=args.rerun,
             )
             served_info = _served_info(policy) if via == "zenoh" else None
     except VideoUnavailable as exc:
