@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 
 def _collect(args: argparse.Namespace) -> int:
@@ -68,8 +69,23 @@ def _diagnose_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _dataset_export(args: argparse.Namespace) -> int:
+    from sim.lerobot_export import export_lerobot
+
+    try:
+        info = export_lerobot(args.data, args.out)
+    except (ValueError, FileNotFoundError, KeyError) as exc:
+        print(f"diffuseloco dataset export: {exc}", file=sys.stderr)
+        return 2
+    print(
+        f"wrote {info['total_episodes']} episodes, {info['total_frames']} frames at "
+        f"{info['fps']} fps (LeRobot {info['codebase_version']}) to {args.out}"
+    )
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add `collect`, `eval` and `diagnose` to the `diffuseloco` command line."""
+    """Add `collect`, `eval`, `diagnose` and `dataset` to the `diffuseloco` command line."""
     p = sub.add_parser("collect", help="collect the expert dataset (zarr) on randomized dynamics")
     p.add_argument("--out", required=True, help="output zarr store, e.g. data/go1_1m.zarr")
     p.add_argument("--transitions", type=int, default=1_000_000)
@@ -88,6 +104,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_collect)
+
+    ds = sub.add_parser("dataset", help="work with a collected dataset")
+    ds_sub = ds.add_subparsers(dest="dataset_command", metavar="COMMAND", required=True)
+    x = ds_sub.add_parser("export", help="write a collected dataset in another project's layout")
+    x.add_argument("data", help="the collected zarr store, e.g. data/go1_1m.zarr")
+    x.add_argument("--format", choices=("lerobot",), required=True, help="lerobot: LeRobot v3.0")
+    x.add_argument("--out", required=True, help="output folder (replaced if it exists)")
+    x.set_defaults(func=_dataset_export)
 
     e = sub.add_parser("eval", help="evaluate a policy or expert on a suite of goals in simulation")
     e.add_argument("--policy", required=True, help="expert:NAME or another registered prefix")
