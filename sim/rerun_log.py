@@ -15,8 +15,8 @@ Entities, under one root per robot (or per evaluation trial):
     {root}/contacts                      one series per foot (LEGS): 1 on the ground, 0 in the air
     {root}/mode                          0 policy, 1 plan_buffer, 2 safe; {root}/mode_log on changes
     {root}/latency_ms                    round trip of the last plan (robot and served policies)
-Timelines: `tick` (control ticks) and `time` (simulated seconds). Logging costs about 2 ms of a
-20 ms control tick on a CI-class core (measured with 200 logged ticks), so it is opt-in.
+Timelines: `tick` (control ticks) and `time` (simulated seconds). Logging adds about twenty SDK
+calls to every control tick, so it is opt-in.
 """
 
 from __future__ import annotations
