@@ -271,21 +271,15 @@ def test_bad_requests_get_stable_codes(payload: bytes, code: ErrorCode) -> None:
     assert info.value.code is code
 
 
+def _telemetry(**kwargs) -> Telemetry:
+    zeros3 = np.zeros(3, np.float32)
+    goal = np.zeros(GOAL_DIM, np.float32)
+    return Telemetry("go1", 3, 1.0, zeros3, zeros3, goal, [True] * 4, "policy", 2.0, 0, **kwargs)
+
+
 def test_telemetry_from_an_older_sender_decodes_with_the_pose_defaults() -> None:
     """The pose and gait fields are additive: a sender that predates them still decodes."""
-    t = Telemetry(
-        "go1",
-        3,
-        1.0,
-        np.zeros(3, np.float32),
-        np.zeros(3, np.float32),
-        np.zeros(GOAL_DIM, np.float32),
-        [True] * 4,
-        "policy",
-        2.0,
-        0,
-    )
-    body = msgpack.unpackb(encode(t))
+    body = msgpack.unpackb(encode(_telemetry()))
     for name in ("base_pos", "base_quat", "joint_pos", "gait"):
         del body[name]
     old = decode(msgpack.packb(body), Telemetry)
@@ -294,21 +288,8 @@ def test_telemetry_from_an_older_sender_decodes_with_the_pose_defaults() -> None
 
 
 def test_unknown_gait_label_is_refused() -> None:
-    t = Telemetry(
-        "go1",
-        3,
-        1.0,
-        np.zeros(3, np.float32),
-        np.zeros(3, np.float32),
-        np.zeros(GOAL_DIM, np.float32),
-        [True] * 4,
-        "policy",
-        2.0,
-        0,
-        gait="gallop",
-    )
     with pytest.raises(ProtocolError) as info:
-        decode(encode(t), Telemetry)
+        decode(encode(_telemetry(gait="gallop")), Telemetry)
     assert info.value.code is ErrorCode.OUT_OF_RANGE
 
 
