@@ -17,6 +17,7 @@ import json
 import logging
 import os
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
@@ -46,6 +47,7 @@ class DemoConfig:
     vx: float = 0.5  # m/s, first goal (clipped to the checkpoint's range)
     realtime_factor: float = 1.0
     seed: int = 0
+    rerun: str = ""  # log the robot for the Rerun viewer: a .rrd path or a rerun+http:// address
 
     def __post_init__(self) -> None:
         for name in ("http_port", "zenoh_port"):
@@ -71,6 +73,16 @@ def find_checkpoint(requested: str) -> Path:
         f"no checkpoint: expected {DEFAULT_CHECKPOINT} (or pass --checkpoint PATH); "
         f"found {[str(p) for p in found]}. Train and export one with `diffuseloco train` / `export`."
     )
+
+
+def stage_checkpoints(checkpoint: Path, directory: Path) -> list[str]:
+    """Copy every shipped checkpoint (checkpoints/*.onnx) and `checkpoint` into the demo's own
+    checkpoint folder, so each can be activated from the control page; returns the names there."""
+    sources = {p.name: p for p in sorted(DEFAULT_CHECKPOINT.parent.glob("*.onnx")) if p.is_file()}
+    sources.setdefault(checkpoint.name, checkpoint)
+    for name, source in sources.items():
+        shutil.copyfile(source, directory / name)
+    return sorted(sources)
 
 
 def port_free(port: int) -> bool:
@@ -195,6 +207,7 @@ def run_demo(config: DemoConfig) -> int:
     token = secrets.token_urlsafe(24)
     stop = stop_on_signals()
     with tempfile.TemporaryDirectory(prefix="diffuseloco-demo-") as ckpt_dir:
+        stage_checkpoints(checkpoint, Path(ckpt_dir))
         proc = start_server_process(checkpoint, http_port, endpoint, token, ckpt_dir)
         try:
             print(f"starting the server with {checkpoint.name} ...", flush=True)
@@ -210,6 +223,7 @@ def run_demo(config: DemoConfig) -> int:
                 realtime_factor=config.realtime_factor,
                 seed=config.seed,
                 keep_records=False,
+                rerun=config.rerun,
             )
             goal = _first_goal(metadata, config.vx)
             _print_banner(url, token, config.robot_id, active, goal, metadata)

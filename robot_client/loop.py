@@ -30,6 +30,7 @@ from protocol.messages import InferenceRequest, RobotMode, RobotState, Telemetry
 from protocol.spaces import NUM_JOINTS
 from robot_client.clock import Clock, LockstepClock, RealTimeClock
 from robot_client.config import RobotClientConfig
+from robot_client.gait_monitor import GaitMonitor
 from robot_client.modes import Decision, ModeMachine, joint_limits
 from robot_client.plan_buffer import Plan, PlanBuffer, Verdict
 from robot_client.records import RunSummary, TickRecord
@@ -82,6 +83,7 @@ class RobotClient:
         low, high = joint_limits()
         self.modes = ModeMachine(config.safety, self.stand_action, float(self.env.kp), low, high)
         self.history = ProprioHistory(config.history, self.stand_action)
+        self.gait = GaitMonitor()
         self.buffer = PlanBuffer()
         self.episode = -1
         self.seq = 0
@@ -98,6 +100,7 @@ class RobotClient:
         self._episode_start_xy = np.zeros(2)
         self._summary: RunSummary | None = None
         self._video: Any = None
+        self._rerun: Any = None
 
     # ----------------------------------------------------------------- public
     def run(
@@ -120,6 +123,10 @@ class RobotClient:
             from robot_client.video import VideoWriter
 
             self._video = VideoWriter(self.config.video_path, self.env, self.config)
+        if self.config.rerun and self._rerun is None:
+            from sim.rerun_log import RerunLog
+
+            self._rerun = RerunLog(self.config.rerun)
         if self.config.startup_wait > 0 and not self.transport.wait_for_policy(
             self.config.startup_wait, stop
         ):
@@ -145,6 +152,9 @@ class RobotClient:
             if self._video is not None:
                 self._video.close()
                 self._video = None
+            if self._rerun is not None:
+                self._rerun.close()
+                self._rerun = None
         return summary
 
     def close(self) -> None:
@@ -184,6 +194,8 @@ class RobotClient:
         summary.distance_m += speed_xy * self.config.control_dt
         if self._video is not None:
             self._video.maybe_capture(index)
+        if self._rerun is not None:
+            self._log_rerun(index, obs, decision, goal)
         self._prev_action = decision.action
         self._obs = self.env.step(decision.action)
         self._t = t + 1
@@ -221,6 +233,7 @@ class RobotClient:
         self._request_for_tick.clear()
         self._episode_first_seq = self.seq + 1
         self.modes.reset(self._obs.state[_Q])
+        self.gait.reset()
         self._episode_start_xy = self._base_xy()
         if self._summary is not None:
             self._summary.episodes += 1
@@ -340,8 +353,31 @@ class RobotClient:
                 mode_changes=dict(self.modes.mode_changes),
                 checkpoint_id=self.checkpoint_id,
                 fallen=bool(obs.fallen),
+                base_pos=np.asarray(obs.base_pos, dtype=np.float32),
+                base_quat=np.asarray(obs.base_quat, dtype=np.float32),
+                joint_pos=np.asarray(obs.joint_pos, dtype=np.float32),
+                gait=self.gait.push(obs.foot_contacts),
             )
         )
+
+    def _log_rerun(self, index: int, obs: Any, decision: Decision, goal: np.ndarray) -> None:
+        from sim.rerun_log import RobotSample
+
+        sample = RobotSample(
+            tick=index,  # ticks since the run began: episodes restart `t`, the timeline must not
+            time=index * self.config.control_dt,
+            base_pos=obs.base_pos,
+            base_quat=obs.base_quat,
+            joint_pos=obs.joint_pos,
+            joint_target=decision.action,
+            base_lin_vel=obs.base_lin_vel_body,
+            base_ang_vel=obs.base_ang_vel_body,
+            goal=goal,
+            contacts=obs.foot_contacts,
+            mode=decision.mode.value,
+            latency_ms=float(self.latency_ms),
+        )
+        self._rerun.log(self.config.robot_id, sample)
 
     def _record(
         self,
