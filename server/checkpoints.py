@@ -3,10 +3,14 @@
 - `list()` reads each file's hash and metadata without building a session (cached by size/mtime).
 - `upload()` streams into a temp file in the same directory, fsyncs, then `os.replace`s it into
   place, so a reader sees the whole file or none; any failure removes the temp file.
-- `activate()` builds and fully validates a new `InferenceEngine` *before* swapping the active
+- `activate()` first tries the candidate in a child process under memory and time limits
+  (`server.checkpoint_probe`: no external data, operator allow-list, latency budget), then builds
+  and fully validates a new `InferenceEngine` from the same bytes *before* swapping the active
   reference under a lock. Workers read `active` once per batch, so requests in flight finish on the
   old engine; a bad candidate raises `CheckpointError` and the old engine keeps serving.
-- The active name is persisted in `ACTIVE` (written atomically) and restored by `restore()`.
+- The active name and id are persisted in `ACTIVE` (written atomically) and restored by
+  `restore()` only while the file still has that id.
+- Names must match `NAME_PATTERN` in full (`fullmatch`: a trailing newline is not a name).
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from protocol.messages import CheckpointInfo
+from server.checkpoint_probe import ProbeConfig, probe_checkpoint
 from server.engine import EngineConfig, InferenceEngine, checkpoint_id_of
 from server.errors import (
     BadCheckpointName,
@@ -37,7 +42,7 @@ from server.metadata import parse_metadata, read_metadata_props
 
 logger = logging.getLogger(__name__)
 
-NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,100}\.onnx$")
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,100}\.onnx")  # always `fullmatch`
 ACTIVE_FILE = "ACTIVE"
 DEFAULT_MAX_UPLOAD_BYTES = 256 * 1024 * 1024
 
@@ -76,9 +81,16 @@ class _SourceFailed(Exception):
 
 
 def write_atomic(
-    directory: Path, name: str, chunks: Iterable[bytes], max_bytes: int | None = None
+    directory: Path,
+    name: str,
+    chunks: Iterable[bytes],
+    max_bytes: int | None = None,
+    *,
+    exclusive: bool = False,
 ) -> int:
-    """Write `chunks` to directory/name atomically (temp file, fsync, os.replace); return the size."""
+    """Write `chunks` to directory/name atomically (temp file, fsync, os.replace); return the size.
+    `exclusive`: put it in place with `os.link`, which fails if the name exists, so two writers of
+    one new name cannot both succeed (CheckpointExists for the second)."""
     tmp: Path | None = None
     try:
         fd, tmp_name = tempfile.mkstemp(dir=directory, prefix=f".{name}.", suffix=".part")
@@ -100,8 +112,16 @@ def write_atomic(
                 out.write(chunk)
             out.flush()
             os.fsync(out.fileno())
-        os.replace(tmp, directory / name)
-        tmp = None
+        if exclusive:
+            try:
+                os.link(tmp, directory / name)
+            except FileExistsError:
+                raise CheckpointExists(
+                    f"a checkpoint named {name!r} exists; upload under a new name"
+                ) from None
+        else:
+            os.replace(tmp, directory / name)
+            tmp = None
         _fsync_dir(directory)
         return size
     except OSError as exc:
@@ -122,9 +142,11 @@ class CheckpointRegistry:
         engine_config: EngineConfig | None = None,
         max_upload_bytes: int = DEFAULT_MAX_UPLOAD_BYTES,
         on_activate: Callable[[ActiveModel], None] | None = None,
+        probe_config: ProbeConfig | None = None,
     ) -> None:
         self.directory = Path(directory).resolve()
         self.engine_config = engine_config or EngineConfig()
+        self.probe_config = probe_config or ProbeConfig()
         self.max_upload_bytes = max_upload_bytes
         self.on_activate = on_activate
         self._active: ActiveModel | None = None
@@ -140,7 +162,7 @@ class CheckpointRegistry:
 
     def path_of(self, name: str) -> Path:
         """The file for `name`, refusing names that break the rule or leave the directory."""
-        if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
             raise BadCheckpointName(
                 f"checkpoint names must match {NAME_PATTERN.pattern}. Got {name!r:.120}."
             )
@@ -190,7 +212,7 @@ class CheckpointRegistry:
         """Every checkpoint in the directory, sorted by name."""
         infos = []
         for path in sorted(self.directory.glob("*.onnx")):
-            if NAME_PATTERN.match(path.name) and path.is_file():
+            if NAME_PATTERN.fullmatch(path.name) and path.is_file():
                 try:
                     infos.append(self.info(path.name))
                 except CheckpointNotFound:
@@ -204,7 +226,7 @@ class CheckpointRegistry:
         path = self.path_of(name)
         if path.exists():
             raise CheckpointExists(f"a checkpoint named {name!r} exists; upload under a new name")
-        size = write_atomic(self.directory, name, chunks, self.max_upload_bytes)
+        size = write_atomic(self.directory, name, chunks, self.max_upload_bytes, exclusive=True)
         logger.info("stored checkpoint %s (%d bytes)", name, size)
         return self.info(name)
 
@@ -228,14 +250,24 @@ class CheckpointRegistry:
             logger.info("imported %s as %s", source, name)
         return name
 
-    def activate(self, name: str) -> CheckpointInfo:
-        """Validate `name` fully, persist it as active, then swap it in. The old one keeps serving
-        if anything fails (CheckpointError, CheckpointNotFound, StorageError)."""
+    def activate(self, name: str, expect_id: str | None = None) -> CheckpointInfo:
+        """Try `name` in a child process, validate it fully, persist it as active, then swap it
+        in. With `expect_id`, refuse a file whose id differs. The old one keeps serving if
+        anything fails (CheckpointError, CheckpointNotFound, StorageError)."""
         path = self.path_of(name)
         with self._activate_lock:
-            if not path.is_file():
-                raise CheckpointNotFound(f"no checkpoint named {name!r}")
-            engine = InferenceEngine.from_path(path, self.engine_config)
+            try:
+                data = path.read_bytes()
+            except FileNotFoundError:
+                raise CheckpointNotFound(f"no checkpoint named {name!r}") from None
+            except OSError as exc:
+                raise CheckpointNotFound(f"cannot read {name!r}: {exc.strerror or exc}") from exc
+            if expect_id is not None and checkpoint_id_of(data) != expect_id:
+                raise CheckpointError(
+                    f"{name} has id {checkpoint_id_of(data)}; {ACTIVE_FILE} recorded {expect_id}"
+                )
+            probe_checkpoint(data, self.probe_config)
+            engine = InferenceEngine.from_bytes(data, self.engine_config, name=name)
             record = json.dumps({"name": name, "checkpoint_id": engine.checkpoint_id}).encode()
             write_atomic(self.directory, ACTIVE_FILE, [record])
             model = ActiveModel(name, engine)
@@ -251,8 +283,8 @@ class CheckpointRegistry:
             self.on_activate(model)
         return self.info(name)
 
-    def persisted_name(self) -> str | None:
-        """The name recorded in ACTIVE, if any and readable."""
+    def persisted(self) -> tuple[str, str | None] | None:
+        """The (name, checkpoint id) recorded in ACTIVE, if any and readable."""
         try:
             record = json.loads((self.directory / ACTIVE_FILE).read_text())
         except FileNotFoundError:
@@ -260,23 +292,26 @@ class CheckpointRegistry:
         except (OSError, ValueError) as exc:
             logger.error("ignoring unreadable %s record: %s", ACTIVE_FILE, exc)
             return None
-        name = record.get("name") if isinstance(record, dict) else None
-        return name if isinstance(name, str) else None
+        if not isinstance(record, dict) or not isinstance(record.get("name"), str):
+            return None
+        checkpoint_id = record.get("checkpoint_id")
+        return record["name"], checkpoint_id if isinstance(checkpoint_id, str) else None
 
     def restore(self, fallback: str | Path | None = None) -> ActiveModel | None:
         """At start-up: activate the persisted checkpoint, else `fallback` (a name in the directory
         or a path to import). A bad persisted record is logged and skipped; a bad fallback raises."""
-        persisted = self.persisted_name()
+        persisted = self.persisted()
         if persisted is not None:
+            name, checkpoint_id = persisted
             try:
-                self.activate(persisted)
+                self.activate(name, expect_id=checkpoint_id)
                 return self._active
             except (CheckpointError, CheckpointNotFound, BadCheckpointName, StorageError) as exc:
-                logger.error("persisted checkpoint %r is not usable: %s", persisted, exc)
+                logger.error("persisted checkpoint %r is not usable: %s", name, exc)
         if fallback is None or str(fallback) == "":
             return self._active
         fallback = str(fallback)
-        if NAME_PATTERN.match(fallback) and (self.directory / fallback).is_file():
+        if NAME_PATTERN.fullmatch(fallback) and (self.directory / fallback).is_file():
             name = fallback
         elif Path(fallback).is_file():
             name = self.import_file(fallback)

@@ -17,6 +17,7 @@ from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from protocol.keys import DEFAULT_PREFIX, KeySpace, validate_id
 from protocol.session import ZenohConfig
+from server.checkpoint_probe import ProbeConfig
 from server.engine import PROVIDERS, EngineConfig
 from server.inference_service import ServiceConfig
 
@@ -36,6 +37,10 @@ class ServerSettings(BaseSettings):
     checkpoint: str | None = Field(None, description="name in checkpoint_dir or a path to import")
     checkpoint_dir: Path = Path("checkpoints")
     max_upload_mb: float = Field(256.0, gt=0)
+    # A candidate's trial run (server.checkpoint_probe) before it may become active
+    candidate_max_memory_mb: int = Field(1024, ge=256)
+    candidate_max_latency_ms: float = Field(250.0, gt=0)
+    candidate_timeout_s: float = Field(60.0, gt=0)
     # HTTP control surface
     http_host: str = "127.0.0.1"
     http_port: int = Field(8000, ge=0, le=65535)  # 0 picks a free port (tests)
@@ -105,6 +110,7 @@ class ServerSettings(BaseSettings):
             )
         # Build the component configs now so a bad value fails here, naming its field.
         self.engine_config()
+        self.probe_config()
         self.service_config()
         self.zenoh()
         KeySpace(self.zenoh_prefix)
@@ -119,6 +125,13 @@ class ServerSettings(BaseSettings):
             inter_op_threads=self.inter_op_threads,
             graph_optimization=self.graph_optimization,
             warmup_runs=self.warmup_runs,
+        )
+
+    def probe_config(self) -> ProbeConfig:
+        return ProbeConfig(
+            max_memory_mb=self.candidate_max_memory_mb,
+            max_latency_ms=self.candidate_max_latency_ms,
+            timeout_s=self.candidate_timeout_s,
         )
 
     def service_config(self) -> ServiceConfig:

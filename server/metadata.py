@@ -33,7 +33,7 @@ def _varint(data: bytes, pos: int) -> tuple[int, int]:
         shift += 7
 
 
-def _fields(data: bytes):
+def iter_fields(data: bytes):
     """Yield (field_number, wire_type, value) for one protobuf message; bytes for wire type 2."""
     pos = 0
     while pos < len(data):
@@ -59,11 +59,11 @@ def read_metadata_props(data: bytes) -> dict[str, str]:
     """The model's metadata_props as a dict. Raises CheckpointError on bytes that are not ONNX."""
     props: dict[str, str] = {}
     saw_graph = False
-    for number, wire, value in _fields(data):
+    for number, wire, value in iter_fields(data):
         saw_graph |= number == 7 and wire == 2
         if number != _METADATA_PROPS_FIELD or wire != 2:
             continue
-        entry = {n: v for n, w, v in _fields(value) if w == 2}
+        entry = {n: v for n, w, v in iter_fields(value) if w == 2}
         try:
             props[entry.get(1, b"").decode()] = entry.get(2, b"").decode()
         except UnicodeDecodeError as exc:

@@ -84,7 +84,11 @@ def build_registry(
         )
 
     registry = CheckpointRegistry(
-        settings.checkpoint_dir, settings.engine_config(), settings.max_upload_bytes, on_activate
+        settings.checkpoint_dir,
+        settings.engine_config(),
+        settings.max_upload_bytes,
+        on_activate,
+        settings.probe_config(),
     )
     registry.restore(settings.checkpoint)
     if registry.active is None:

@@ -76,6 +76,7 @@ def test_storage_errors_are_clear(
         raise OSError(err, os.strerror(err))
 
     monkeypatch.setattr("server.checkpoints.os.replace", fail)
+    monkeypatch.setattr("server.checkpoints.os.link", fail)  # how uploads place a new name
     with pytest.raises(StorageError) as info:
         registry.upload("c.onnx", [b"data"])
     assert info.value.full is full
@@ -124,7 +125,7 @@ def test_bad_candidate_keeps_old_active(ckpt_dir: Path) -> None:
         assert registry.active is old
     with pytest.raises(CheckpointNotFound):
         registry.activate("missing.onnx")
-    assert registry.persisted_name() == "a.onnx"
+    assert registry.persisted() == ("a.onnx", registry.active.checkpoint_id)
 
 
 def test_active_survives_restart(ckpt_dir: Path) -> None:
