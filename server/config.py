@@ -45,6 +45,11 @@ class ServerSettings(BaseSettings):
     http_host: str = "127.0.0.1"
     http_port: int = Field(8000, ge=0, le=65535)  # 0 picks a free port (tests)
     api_token: SecretStr | None = None
+    # Host names the page is reached by besides loopback and http_host (DNS-rebinding guard);
+    # env: "robots.lab,10.0.0.5"; "*" turns the check off.
+    allowed_hosts: Annotated[tuple[str, ...], NoDecode] = ()
+    header_timeout_s: float = Field(10.0, gt=0, description="to send a request's headers")
+    max_event_streams: int = Field(32, ge=1, description="concurrent /events subscribers")
     insecure_local: bool = False
     # Zenoh
     zenoh_mode: str = "peer"
@@ -74,6 +79,13 @@ class ServerSettings(BaseSettings):
     def _split_providers(cls, value: object) -> object:
         if isinstance(value, str):
             value = tuple(p.strip().lower() for p in value.split(",") if p.strip())
+        return value
+
+    @field_validator("allowed_hosts", mode="before")
+    @classmethod
+    def _split_hosts(cls, value: object) -> object:
+        if isinstance(value, str):
+            value = tuple(h.strip() for h in value.split(",") if h.strip())
         return value
 
     @field_validator("providers")

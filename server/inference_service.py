@@ -131,6 +131,12 @@ class InferenceService:
         self._declared.append(
             self.session.liveliness().declare_token(self.keys.server_alive(self.config.server_id))
         )
+        # Robot entries exist only while a liveliness token does (history: tokens already out).
+        self._declared.append(
+            self.session.liveliness().declare_subscriber(
+                self.keys.robots_alive(), self._on_robot_alive, history=True
+            )
+        )
         self._declared.append(
             self.session.declare_subscriber(self.keys.telemetry_all(), self._on_telemetry)
         )
@@ -213,6 +219,14 @@ class InferenceService:
             )
         else:
             self.metrics.queue_depth.set(self._queue.qsize())
+
+    def _on_robot_alive(self, sample: Any) -> None:
+        try:
+            robot_id = self.keys.robot_id_from(str(sample.key_expr))
+        except ProtocolError:
+            return
+        self.fleet.note_alive(robot_id, sample.kind == zenoh.SampleKind.PUT)
+        self.metrics.robots_seen.set(self.fleet.count())
 
     def _on_telemetry(self, sample: Any) -> None:
         try:

@@ -29,10 +29,12 @@ import uvicorn
 
 from protocol.session import open_session
 from server.api import create_app
+from server.api.header_timeout import header_timeout_protocol
 from server.checkpoints import ActiveModel, CheckpointRegistry
 from server.config import ServerSettings
 from server.context import ServerContext
 from server.errors import ServerError
+from server.event_bus import EventBus
 from server.fleet import Fleet
 from server.inference_service import InferenceService
 from server.metrics import ServerMetrics
@@ -101,7 +103,10 @@ def start_server(settings: ServerSettings) -> Iterator[RunningServer]:
     """Run the server for the duration of the `with` block. Raises ServerError on a bad start."""
     metrics = ServerMetrics()
     # Goals live beside the checkpoints' ACTIVE record: both are the server's state to survive.
-    fleet = Fleet(goals_path=Path(settings.checkpoint_dir) / GOALS_FILE)
+    fleet = Fleet(
+        goals_path=Path(settings.checkpoint_dir) / GOALS_FILE,
+        events=EventBus(settings.max_event_streams),
+    )
     registry = build_registry(settings, fleet, metrics)
     with open_session(settings.zenoh()) as session:
         service = InferenceService(
@@ -118,6 +123,7 @@ def start_server(settings: ServerSettings) -> Iterator[RunningServer]:
                 access_log=False,
                 timeout_graceful_shutdown=2,
                 lifespan="off",
+                http=header_timeout_protocol(settings.header_timeout_s),
             )
         )
         thread = threading.Thread(target=server.run, name="uvicorn", daemon=True)
@@ -141,6 +147,7 @@ def start_server(settings: ServerSettings) -> Iterator[RunningServer]:
             yield RunningServer(context, settings.http_host, port)
         finally:
             context.stopping.set()
+            fleet.events.close_all()  # open /events streams end now, not at their next ping
             server.should_exit = True
             thread.join(10.0)
             service.stop()

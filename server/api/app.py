@@ -11,6 +11,7 @@ from fastapi.staticfiles import StaticFiles
 from protocol.version import PACKAGE_VERSION
 from server.api import checkpoints, events, health, metrics, page, robots
 from server.api.page import STATIC_DIR
+from server.api.security import SecurityMiddleware
 from server.context import ServerContext
 from server.errors import (
     BadCheckpointName,
@@ -31,7 +32,6 @@ _STATUS: tuple[tuple[type[ServerError], int], ...] = (
     (UploadTooLarge, status.HTTP_413_CONTENT_TOO_LARGE),
     (CheckpointError, status.HTTP_422_UNPROCESSABLE_CONTENT),
 )
-_MULTIPART_SLACK = 1024 * 1024  # form boundaries and headers on top of the file itself
 
 
 def _status_of(exc: ServerError) -> int:
@@ -72,26 +72,8 @@ def create_app(context: ServerContext) -> FastAPI:
             status_code=status.HTTP_422_UNPROCESSABLE_CONTENT,
         )
 
-    limit = context.settings.max_upload_bytes + _MULTIPART_SLACK
-
-    @app.middleware("http")
-    async def _upload_limit(request: Request, call_next):  # type: ignore[no-untyped-def]
-        # Refuse an oversized upload from its header, before the multipart parser spools it.
-        length = request.headers.get("content-length")
-        if (
-            request.method == "POST"
-            and length is not None
-            and length.isdigit()
-            and int(length) > limit
-        ):
-            return JSONResponse(
-                {
-                    "detail": f"upload exceeds the limit of {context.settings.max_upload_bytes} bytes"
-                },
-                status_code=status.HTTP_413_CONTENT_TOO_LARGE,
-            )
-        return await call_next(request)
-
+    # Outermost: Host check, streamed body limits and the upload token run before any route.
+    app.add_middleware(SecurityMiddleware, settings=context.settings)
     for module in (health, robots, checkpoints, metrics, events, page):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")

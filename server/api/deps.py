@@ -9,7 +9,7 @@ from __future__ import annotations
 import hmac
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request, status
+from fastapi import Depends, HTTPException, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from server.checkpoints import CheckpointRegistry
@@ -50,22 +50,33 @@ FleetDep = Annotated[Fleet, Depends(get_fleet)]
 _bearer = HTTPBearer(auto_error=False, description="DIFFUSELOCO_API_TOKEN")
 
 
+def bearer_problem(
+    settings: ServerSettings, authorization: str | None
+) -> tuple[int, str, tuple[tuple[bytes, bytes], ...]] | None:
+    """(status, detail, headers) refusing this Authorization header, or None when it passes.
+    401 without a bearer token, 403 with a wrong one; always None under --insecure-local.
+    Shared by `require_token` and the upload guard that runs before the body is read."""
+    if settings.api_token is None:
+        return None
+    scheme, _, token = (authorization or "").partition(" ")
+    if scheme.lower() != "bearer" or not token.strip():
+        return 401, "missing bearer token", ((b"www-authenticate", b"Bearer"),)
+    expected = settings.api_token.get_secret_value().encode()
+    if not hmac.compare_digest(token.strip().encode(), expected):
+        return 403, "wrong bearer token", ()
+    return None
+
+
 def require_token(
     settings: SettingsDep,
-    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
+    request: Request,
+    _: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
 ) -> None:
-    """401 without a bearer token, 403 with a wrong one; a no-op only under --insecure-local."""
-    if settings.api_token is None:
-        return
-    if credentials is None or not credentials.credentials:
-        raise HTTPException(
-            status.HTTP_401_UNAUTHORIZED,
-            "missing bearer token",
-            headers={"WWW-Authenticate": "Bearer"},
-        )
-    expected = settings.api_token.get_secret_value().encode()
-    if not hmac.compare_digest(credentials.credentials.encode(), expected):
-        raise HTTPException(status.HTTP_403_FORBIDDEN, "wrong bearer token")
+    """The route-level check (`_bearer` declares the scheme in the OpenAPI document)."""
+    problem = bearer_problem(settings, request.headers.get("authorization"))
+    if problem is not None:
+        code, detail, headers = problem
+        raise HTTPException(code, detail, headers={k.decode(): v.decode() for k, v in headers})
 
 
 TokenDep = Annotated[None, Depends(require_token)]

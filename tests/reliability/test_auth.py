@@ -103,11 +103,11 @@ def test_every_mutating_route_refuses_missing_and_wrong_tokens(
 
 
 def test_token_comparison_is_constant_time() -> None:
-    """Code-level: `require_token` compares with hmac.compare_digest, and nothing in server/
-    compares a secret with == or !=."""
+    """Code-level: `bearer_problem` (behind `require_token` and the upload guard) compares with
+    hmac.compare_digest, and nothing in server/ compares a secret with == or !=."""
     from server.api import deps
 
-    tree = ast.parse(inspect.getsource(deps.require_token))
+    tree = ast.parse(inspect.getsource(deps.bearer_problem))
     calls = [ast.unparse(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)]
     assert "hmac.compare_digest" in calls
     for path in sorted((REPO / "server").rglob("*.py")):

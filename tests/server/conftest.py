@@ -148,6 +148,12 @@ def wait_until(predicate: Callable[[], Any], timeout: float = 5.0, period: float
     raise TimeoutError("condition not met in time")
 
 
+def declare_robot(session: Any, robot_id: str) -> Any:
+    """Hold `robot_id`'s liveliness token as a robot does (the server lists only such robots).
+    Keep the returned token referenced for as long as the robot should be present."""
+    return session.liveliness().declare_token(KeySpace().robot_alive(robot_id))
+
+
 def publish_telemetry(
     session: Any,
     robot_id: str,

@@ -19,6 +19,7 @@ from tests.server.conftest import (
     TOKEN,
     ask,
     auth,
+    declare_robot,
     make_request,
     publish_telemetry,
     wait_for_server,
@@ -65,6 +66,7 @@ def test_not_ready_without_model(
 
 def test_goal_round_trip(server: RunningServer, robot_session: Any) -> None:
     sub, received = goal_listener(robot_session, "go1")
+    _present = declare_robot(robot_session, "go1")
     with client(server) as http:
         assert http.get("/robots/go1/goal").status_code == 404
         time.sleep(0.3)  # let the subscriber's interest reach the server
@@ -296,6 +298,7 @@ def test_openapi_and_page(server: RunningServer) -> None:
 
 
 def test_telemetry_shows_in_status(server: RunningServer, robot_session: Any) -> None:
+    _present = declare_robot(robot_session, "go1")
     time.sleep(0.3)
     wait_until(
         lambda: (
@@ -318,7 +321,7 @@ def test_storage_errors_map_to_507_503(
     def fail(*_: object) -> None:
         raise OSError(err, "simulated")
 
-    monkeypatch.setattr("server.checkpoints.os.replace", fail)
+    monkeypatch.setattr("server.checkpoints.os.link", fail)  # how an upload places its file
     before = sorted(p.name for p in ckpt_dir.iterdir())
     with client(server) as http:
         resp = http.post("/checkpoints", files={"file": ("c.onnx", b"data")}, headers=auth())

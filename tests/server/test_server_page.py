@@ -13,7 +13,7 @@ import pytest
 
 from protocol import Goal, KeySpace, decode
 from server.runner import RunningServer
-from tests.server.conftest import TOKEN, publish_telemetry
+from tests.server.conftest import TOKEN, declare_robot, publish_telemetry
 
 CHROMIUM = os.environ.get("DIFFUSELOCO_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = [
@@ -50,8 +50,14 @@ def test_slider_publishes_goal_and_telemetry_shows(
     sub = robot_session.declare_subscriber(
         KEYS.goal("go1"), lambda s: goals.put(decode(s.payload.to_bytes(), Goal))
     )
+    _present = declare_robot(robot_session, "go1")
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
+    # The page must work under its Content-Security-Policy: a violation is a console error.
+    page.on(
+        "console",
+        lambda msg: errors.append(msg.text) if "Content Security Policy" in msg.text else None,
+    )
 
     page.goto(server.http_url + "/")
     page.wait_for_selector("body[data-events=connected]", timeout=10_000)
@@ -72,17 +78,14 @@ def test_slider_publishes_goal_and_telemetry_shows(
         page.keyboard.press("ArrowRight")
     goal = goals.get(timeout=10)
     assert goal.robot_id == "go1" and goal.vx > 0.0 and goal.height == pytest.approx(0.27, abs=1e-6)
-    page.wait_for_function(
-        "document.querySelector('#msg').textContent.includes('sent to go1')", timeout=5_000
-    )
+    # Selector waits, not wait_for_function: the page's CSP (no 'unsafe-eval') forbids the
+    # string evaluation that wait_for_function uses.
+    page.wait_for_selector("#msg:has-text('sent to go1')", timeout=5_000)
 
     publish_telemetry(
         robot_session, "go1", vx=0.61, goal_vx=goal.vx, mode="plan_buffer", latency_ms=12.5, tick=2
     )
-    page.wait_for_function(
-        "document.querySelector('.robot[data-robot=go1] .mode').textContent === 'plan_buffer'",
-        timeout=5_000,
-    )
+    page.wait_for_selector(".robot[data-robot=go1] .mode:text-is('plan_buffer')", timeout=5_000)
     assert card.locator(".latency").inner_text() == "12.5"
     assert card.locator(".measured-vx").inner_text() == "0.61"
     assert not errors, errors
