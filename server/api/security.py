@@ -141,7 +141,13 @@ async def _respond(
     send: Send, status: int, detail: str, headers: tuple[tuple[bytes, bytes], ...] = ()
 ) -> None:
     body = json.dumps({"detail": detail}).encode()
-    base = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]
+    # `connection: close`: the request body (if any) is left unread, and the server should stop
+    # receiving it rather than read and discard whatever the client keeps sending.
+    base = [
+        (b"content-type", b"application/json"),
+        (b"content-length", str(len(body)).encode()),
+        (b"connection", b"close"),
+    ]
     await send(
         {
             "type": "http.response.start",
