@@ -44,6 +44,10 @@ class KeySpace:
     def infer_all(self) -> str:
         return f"{self.prefix}/policy/infer/*"
 
+    # Server -> robot, on request: the active checkpoint's id and metadata (its goal ranges).
+    def checkpoint_info(self) -> str:
+        return f"{self.prefix}/policy/checkpoint"
+
     # Control surface -> robot.
     def goal(self, robot_id: str) -> str:
         return f"{self.prefix}/robot/{validate_id(robot_id)}/goal"

@@ -68,6 +68,7 @@ def _robot(args: argparse.Namespace) -> int:
             episode_ticks=args.episode_ticks or None,
             keep_records=False,
             video_path=args.video or None,
+            trusted_servers=tuple(t for t in args.trusted_servers.split(",") if t.strip()),
         )
     except ValueError as exc:
         print(f"diffuseloco robot: {exc}", file=sys.stderr)
@@ -178,6 +179,12 @@ def register(sub: Any) -> None:
         help="s to wait for a reachable policy server before tick 0, then start in SAFE",
     )
     p.add_argument("--randomize", action="store_true", help="random dynamics per episode")
+    p.add_argument(
+        "--trusted-servers",
+        default=_env("TRUSTED_SERVERS", ""),
+        help="comma-separated server ids whose replies count; empty: any server holding a "
+        "liveliness token (env DIFFUSELOCO_TRUSTED_SERVERS)",
+    )
     p.add_argument(
         "--episode-ticks", type=int, default=0, help="reset every N ticks (0: on falls only)"
     )

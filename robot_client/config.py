@@ -37,9 +37,13 @@ class RobotClientConfig:
     video_path: str | None = None  # write an MP4 of the run (offscreen rendering)
     video_fps: int = 25
     control_dt: float = CONTROL_DT
+    # Server ids whose replies count; empty: any server holding a liveliness token.
+    trusted_servers: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         validate_id(self.robot_id)
+        for server_id in self.trusted_servers:
+            validate_id(server_id.strip(), "trusted_servers")
         if not self.realtime_factor > 0.0 or not math.isfinite(self.realtime_factor):
             raise ValueError(f"`realtime_factor` must be > 0. Got {self.realtime_factor}.")
         if not self.reply_timeout > 0.0:

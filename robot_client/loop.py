@@ -70,7 +70,11 @@ class RobotClient:
         self.stand_action = np.asarray(STAND_ACTION, dtype=np.float64)
         self._owns_transport = transport is None
         self.transport = transport or ZenohTransport(
-            config.zenoh, self.keys, config.robot_id, stop=stop
+            config.zenoh,
+            self.keys,
+            config.robot_id,
+            stop=stop,
+            trusted_servers=tuple(t.strip() for t in config.trusted_servers),
         )
         if clock is None:
             clock = (

@@ -1,7 +1,10 @@
 """The robot's side of the wire: inference queries, state/telemetry publishers, the goal subscriber.
 
 Zenoh runs callbacks on its own threads; they only decode and hand the result to a thread-safe slot
-(`ReplyInbox`, `GoalSlot`) that the control loop reads. Reconnection is Zenoh's: a peer or client
+(`ReplyInbox`, `GoalGate`) that the control loop reads. Replies count only from a trusted server
+(`ServerTrust`); goals only in sequence and inside the active checkpoint's ranges (`GoalGate`),
+which the robot asks the server for (`<prefix>/policy/checkpoint`) whenever a trusted reply names
+a checkpoint it has no ranges for. Reconnection is Zenoh's: a peer or client
 session with `connect` endpoints keeps retrying them, so the loop never has to notice an outage
 (it just gets no replies and falls back). Only the first open of a client-mode session fails while
 no router is up; `open_with_retry` keeps trying until it succeeds or the caller gives up.
@@ -20,6 +23,7 @@ from protocol.codec import decode, decode_any, encode
 from protocol.errors import ErrorCode, ProtocolError
 from protocol.keys import KeySpace
 from protocol.messages import (
+    CheckpointInfo,
     ErrorReply,
     Goal,
     InferenceReply,
@@ -28,10 +32,15 @@ from protocol.messages import (
     Telemetry,
 )
 from protocol.session import ZenohConfig
+from robot_client.goal_gate import GoalGate, parse_goal_ranges
+from robot_client.server_trust import ServerTrust
 
 logger = logging.getLogger(__name__)
 
 TRANSPORT_ERROR = "transport"  # pseudo error code: the query failed below the protocol
+UNTRUSTED = (
+    "untrusted_server"  # pseudo error code: an answer from a server the robot does not trust
+)
 
 
 @dataclass(frozen=True)
@@ -86,27 +95,6 @@ class ReplyInbox:
             return self._cond.wait_for(ready, timeout=timeout)
 
 
-class GoalSlot:
-    """The latest goal received for this robot (thread-safe), with a count of rejected ones."""
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._goal: Goal | None = None
-        self.rejected = 0
-
-    def set(self, goal: Goal) -> None:
-        with self._lock:
-            self._goal = goal
-
-    def get(self) -> Goal | None:
-        with self._lock:
-            return self._goal
-
-    def reject(self) -> None:
-        with self._lock:
-            self.rejected += 1
-
-
 def open_with_retry(
     config: ZenohConfig,
     stop: threading.Event | None = None,
@@ -146,6 +134,7 @@ class ZenohTransport:
         robot_id: str,
         session: Any = None,
         stop: threading.Event | None = None,
+        trusted_servers: tuple[str, ...] = (),
     ) -> None:
         import zenoh
 
@@ -153,11 +142,15 @@ class ZenohTransport:
         self.keys = keys
         self.robot_id = robot_id
         self.inbox = ReplyInbox()
-        self.goals = GoalSlot()
+        self.goals = GoalGate()
+        self.trust = ServerTrust(trusted_servers)
+        self.untrusted_replies = 0
+        self._ranges_asked: str = ""  # checkpoint id whose ranges were last asked for
         self.send_failures = 0
         self._owns_session = session is None
         self.session = session if session is not None else open_with_retry(config, stop)
         s = self.session
+        self._trust_sub = None if self.trust.configured else self.trust.follow(s, keys)
         self._state_pub = s.declare_publisher(keys.state(robot_id))
         self._telemetry_pub = s.declare_publisher(keys.telemetry(robot_id))
         self._goal_sub = s.declare_subscriber(keys.goal(robot_id), self._on_goal)
@@ -222,8 +215,16 @@ class ZenohTransport:
                 logger.warning("undecodable reply to seq %d: %s", seq, exc)
                 self.inbox.put(Received(seq, now, error_code=exc.code.value))
             return
+        server_id = getattr(message, "server_id", None)
+        if isinstance(server_id, str) and not self.trust.trusts(server_id):
+            self.untrusted_replies += 1
+            logger.warning("ignoring a reply to seq %d from untrusted server %r", seq, server_id)
+            self.inbox.put(Received(seq, now, error_code=UNTRUSTED))
+            return
         if isinstance(message, InferenceReply):
             self.inbox.put(Received(seq, now, reply=message))
+            if message.checkpoint_id != self.goals.ranges_for:
+                self._ask_ranges(message.checkpoint_id)
         elif isinstance(message, ErrorReply):
             self.inbox.put(Received(seq, now, error=message, error_code=message.code))
         else:
@@ -234,16 +235,46 @@ class ZenohTransport:
         try:
             goal = decode(sample.payload.to_bytes(), expect=Goal)
         except ProtocolError as exc:
-            logger.warning("bad goal on %s: %s", sample.key_expr, exc)
-            self.goals.reject()
+            self.goals.reject(f"bad goal on {sample.key_expr}: {exc}")
             return
         if goal.robot_id != self.robot_id:
-            logger.warning(
-                "goal for %r arrived on robot %r's channel", goal.robot_id, self.robot_id
-            )
-            self.goals.reject()
+            self.goals.reject(f"goal for {goal.robot_id!r} arrived on {self.robot_id!r}'s channel")
             return
-        self.goals.set(goal)
+        self.goals.offer(goal)
+
+    def _ask_ranges(self, checkpoint_id: str) -> None:
+        """Ask the server for the goal ranges of `checkpoint_id` (once per id; non-blocking)."""
+        if checkpoint_id == self._ranges_asked:
+            return
+        self._ranges_asked = checkpoint_id
+        zenoh = self._zenoh
+        try:
+            self.session.get(
+                self.keys.checkpoint_info(),
+                lambda reply: self._on_checkpoint_info(checkpoint_id, reply),
+                target=zenoh.QueryTarget.BEST_MATCHING,
+                timeout=5.0,
+            )
+        except zenoh.ZError:
+            logger.warning("could not ask for the ranges of %s", checkpoint_id, exc_info=True)
+            self._ranges_asked = ""
+
+    def _on_checkpoint_info(self, checkpoint_id: str, reply: Any) -> None:
+        if reply.ok is None:
+            self._ranges_asked = ""  # ask again on the next reply
+            return
+        try:
+            info = decode(reply.ok.payload.to_bytes(), expect=CheckpointInfo)
+        except ProtocolError as exc:
+            logger.warning("bad checkpoint info: %s", exc)
+            self._ranges_asked = ""
+            return
+        ranges = parse_goal_ranges(info.metadata)
+        if info.checkpoint_id != checkpoint_id or ranges is None:
+            logger.warning("checkpoint info for %s does not fit its replies", checkpoint_id)
+            self._ranges_asked = ""
+            return
+        self.goals.set_ranges(checkpoint_id, ranges)
 
     # ----------------------------------------------------------------- publications
     def publish_state(self, message: RobotState) -> None:
@@ -265,6 +296,7 @@ class ZenohTransport:
             return
         self._closed = True
         for entity in (
+            *([self._trust_sub] if self._trust_sub is not None else []),
             self._token,
             self._querier,
             self._goal_sub,

@@ -44,7 +44,7 @@ from protocol import (
     ProtocolError,
 )
 from protocol.codec import MAX_PAYLOAD_BYTES, MAX_STRING, decode, encode
-from protocol.messages import Telemetry
+from protocol.messages import CheckpointInfo, Telemetry
 from server.checkpoints import ActiveModel, CheckpointRegistry
 from server.engine import NoiseSource
 from server.fleet import Fleet
@@ -140,6 +140,9 @@ class InferenceService:
         self._declared.append(
             self.session.declare_subscriber(self.keys.telemetry_all(), self._on_telemetry)
         )
+        self._declared.append(
+            self.session.declare_queryable(self.keys.checkpoint_info(), self._on_checkpoint_query)
+        )
         self._queryable = self.session.declare_queryable(
             self.keys.infer_all(), self._on_query, complete=True
         )
@@ -219,6 +222,23 @@ class InferenceService:
             )
         else:
             self.metrics.queue_depth.set(self._queue.qsize())
+
+    def _on_checkpoint_query(self, query: Any) -> None:
+        """The active checkpoint's id and metadata: robots check goals against its ranges."""
+        active = self.registry.active
+        try:
+            if active is None:
+                error = ErrorReply(
+                    ErrorCode.NO_MODEL.value, "no active checkpoint", self.config.server_id
+                )
+                query.reply_err(encode(error))
+            else:
+                info = CheckpointInfo(
+                    active.name, active.checkpoint_id, 0, active.engine.metadata, active=True
+                )
+                query.reply(self.keys.checkpoint_info(), encode(info))
+        except zenoh.ZError as exc:
+            logger.debug("could not answer a checkpoint query: %s", exc)
 
     def _on_robot_alive(self, sample: Any) -> None:
         try:

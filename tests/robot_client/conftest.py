@@ -17,11 +17,12 @@ import pytest
 from protocol.codec import decode, encode
 from protocol.errors import ErrorCode
 from protocol.keys import KeySpace
-from protocol.messages import ErrorReply, InferenceReply, InferenceRequest
+from protocol.messages import CheckpointInfo, ErrorReply, InferenceReply, InferenceRequest
 from protocol.session import ZenohConfig
 from sim.env import STAND_ACTION
 
 CODE_STEP = 1e-3  # rad per code unit
+GOAL_RANGES = {"vx": [-1.0, 1.0], "yaw_rate": [-1.0, 1.0], "height": [0.2, 0.32]}
 CODE_MOD = 50
 TARGET_JOINT = 0  # FR hip carries (t0 + i) % CODE_MOD
 START_JOINT = 3  # FL hip carries t0 % CODE_MOD
@@ -68,9 +69,19 @@ class ScriptedPolicy:
         self._lock = threading.Lock()
         self._timers: list[threading.Timer] = []
         self.session = zenoh.open(config.to_zenoh())
-        self._queryable = self.session.declare_queryable(
-            KeySpace(prefix).infer_all(), self._on_query
+        keys = KeySpace(prefix)
+        self.goal_ranges = dict(GOAL_RANGES)
+        # What a real server also does: hold a server liveliness token (robots trust only such
+        # ids) and answer the checkpoint query (robots check goals against its ranges).
+        self._token = self.session.liveliness().declare_token(keys.server_alive("scripted"))
+        self._info = self.session.declare_queryable(keys.checkpoint_info(), self._on_info)
+        self._queryable = self.session.declare_queryable(keys.infer_all(), self._on_query)
+
+    def _on_info(self, query) -> None:
+        info = CheckpointInfo(
+            "scripted.onnx", "scripted", 0, {"goal_ranges": self.goal_ranges}, active=True
         )
+        query.reply(query.key_expr, encode(info))
 
     def _reply(self, query, req: InferenceRequest, tick: int | None = None) -> None:
         tick = req.tick if tick is None else tick
@@ -123,7 +134,8 @@ class ScriptedPolicy:
     def close(self) -> None:
         for timer in self._timers:
             timer.cancel()
-        self._queryable.undeclare()
+        for entity in (self._queryable, self._info, self._token):
+            entity.undeclare()
         self.session.close()
 
 
