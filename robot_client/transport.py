@@ -145,7 +145,8 @@ class ZenohTransport:
         self.goals = GoalGate()
         self.trust = ServerTrust(trusted_servers)
         self.untrusted_replies = 0
-        self._ranges_asked: str = ""  # checkpoint id whose ranges were last asked for
+        self._ask_lock = threading.Lock()
+        self._asking = False  # a checkpoint-info query is in flight
         self.send_failures = 0
         self._owns_session = session is None
         self.session = session if session is not None else open_with_retry(config, stop)
@@ -159,6 +160,7 @@ class ZenohTransport:
         # Declared only for its matching status: is any policy queryable reachable right now?
         self._querier = s.declare_querier(self._infer_key, target=zenoh.QueryTarget.BEST_MATCHING)
         self._closed = False
+        self._ask_ranges()
 
     def policy_available(self) -> bool:
         """Whether a queryable for this robot's inference key is reachable now."""
@@ -224,7 +226,7 @@ class ZenohTransport:
         if isinstance(message, InferenceReply):
             self.inbox.put(Received(seq, now, reply=message))
             if message.checkpoint_id != self.goals.ranges_for:
-                self._ask_ranges(message.checkpoint_id)
+                self._ask_ranges(expected=message.checkpoint_id)
         elif isinstance(message, ErrorReply):
             self.inbox.put(Received(seq, now, error=message, error_code=message.code))
         else:
@@ -241,40 +243,47 @@ class ZenohTransport:
             self.goals.reject(f"goal for {goal.robot_id!r} arrived on {self.robot_id!r}'s channel")
             return
         self.goals.offer(goal)
+        if self.goals.ranges is None:
+            self._ask_ranges()  # the goal waits for them
 
-    def _ask_ranges(self, checkpoint_id: str) -> None:
-        """Ask the server for the goal ranges of `checkpoint_id` (once per id; non-blocking)."""
-        if checkpoint_id == self._ranges_asked:
-            return
-        self._ranges_asked = checkpoint_id
+    def _ask_ranges(self, expected: str | None = None) -> None:
+        """Ask the server for the active checkpoint's goal ranges (non-blocking, one query in
+        flight). `expected`: the checkpoint id a trusted reply named; an answer for another
+        checkpoint is ignored (the next reply asks again)."""
+        with self._ask_lock:
+            if self._asking:
+                return
+            self._asking = True
         zenoh = self._zenoh
+
+        def done() -> None:
+            with self._ask_lock:
+                self._asking = False
+
         try:
             self.session.get(
                 self.keys.checkpoint_info(),
-                lambda reply: self._on_checkpoint_info(checkpoint_id, reply),
+                zenoh.handlers.Callback(lambda r: self._on_checkpoint_info(expected, r), done),
                 target=zenoh.QueryTarget.BEST_MATCHING,
                 timeout=5.0,
             )
         except zenoh.ZError:
-            logger.warning("could not ask for the ranges of %s", checkpoint_id, exc_info=True)
-            self._ranges_asked = ""
+            logger.warning("could not ask for the active checkpoint's ranges", exc_info=True)
+            done()
 
-    def _on_checkpoint_info(self, checkpoint_id: str, reply: Any) -> None:
+    def _on_checkpoint_info(self, expected: str | None, reply: Any) -> None:
         if reply.ok is None:
-            self._ranges_asked = ""  # ask again on the next reply
             return
         try:
             info = decode(reply.ok.payload.to_bytes(), expect=CheckpointInfo)
         except ProtocolError as exc:
             logger.warning("bad checkpoint info: %s", exc)
-            self._ranges_asked = ""
             return
         ranges = parse_goal_ranges(info.metadata)
-        if info.checkpoint_id != checkpoint_id or ranges is None:
-            logger.warning("checkpoint info for %s does not fit its replies", checkpoint_id)
-            self._ranges_asked = ""
+        if ranges is None or (expected is not None and info.checkpoint_id != expected):
+            logger.warning("checkpoint info for %s does not fit", info.checkpoint_id)
             return
-        self.goals.set_ranges(checkpoint_id, ranges)
+        self.goals.set_ranges(info.checkpoint_id, ranges)
 
     # ----------------------------------------------------------------- publications
     def publish_state(self, message: RobotState) -> None:

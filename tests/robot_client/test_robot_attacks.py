@@ -1,0 +1,173 @@
+"""Forged goals and forged inference replies (issue 18): the robot ignores both.
+
+The attacker is any session on the robot's Zenoh network (no access control in these tests,
+which is the worst case the robot itself must survive): it publishes goals out of the
+checkpoint's ranges or replays old ones, and answers inference queries as a server.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from protocol.codec import encode
+from protocol.keys import KeySpace
+from protocol.messages import Goal, InferenceReply, InferenceRequest
+from protocol.session import ZenohConfig, open_session
+from robot_client.goal_gate import GoalGate, parse_goal_ranges
+from robot_client.transport import UNTRUSTED, ZenohTransport
+from tests.robot_client.conftest import ScriptedPolicy
+
+KEYS = KeySpace()
+WALK = {"vx": (0.0, 0.8), "yaw_rate": (-0.5, 0.5), "height": (0.2, 0.32)}
+
+
+def _wait(predicate, timeout: float = 5.0) -> bool:  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
+
+
+def test_gate_refuses_out_of_range_and_replayed_goals() -> None:
+    gate = GoalGate()
+    gate.set_ranges("walk", WALK)
+    assert gate.offer(Goal("go1", 0.5, 0.0, 0.27, seq=3))
+    assert not gate.offer(Goal("go1", 3.0, 0.0, 0.27, seq=4))  # the forged vx 3.0
+    assert not gate.offer(Goal("go1", 0.6, 0.0, 0.27, seq=3))  # a replay of seq 3
+    assert not gate.offer(Goal("go1", 0.6, 0.0, 0.27, seq=2))  # an older one
+    assert not gate.offer(Goal("go1", float("nan"), 0.0, 0.27, seq=9))
+    assert gate.get().vx == 0.5 and gate.rejected == 4
+    assert gate.offer(Goal("go1", 0.7, 0.0, 0.27, seq=5))
+
+
+def test_gate_holds_goals_until_it_knows_the_ranges_and_clamps_on_a_swap() -> None:
+    gate = GoalGate()
+    assert not gate.offer(Goal("go1", 5.0, 0.0, 0.27, seq=1))  # past the protocol's limits
+    assert gate.offer(Goal("go1", 0.9, 0.0, 0.27, seq=2))
+    assert gate.get() is None  # held: the checkpoint's ranges are not known yet
+    gate.set_ranges("walk", WALK)
+    assert gate.get() is None and gate.rejected == 2  # 0.9 does not fit 0..0.8
+    assert gate.offer(Goal("go1", 0.8, 0.4, 0.27, seq=3))
+    gate.set_ranges("slow", {**WALK, "vx": (0.0, 0.5), "yaw_rate": (-0.2, 0.2)})
+    assert (gate.get().vx, gate.get().yaw_rate) == (0.5, 0.2)
+
+
+def test_goal_ranges_are_parsed_strictly() -> None:
+    good = {"goal_ranges": {"vx": [0, 0.8], "yaw_rate": [-0.5, 0.5], "height": [0.2, 0.32]}}
+    assert parse_goal_ranges(good) == {"vx": (0.0, 0.8), **{k: WALK[k] for k in WALK if k != "vx"}}
+    for bad in (
+        {},
+        {"goal_ranges": {"vx": [0, 0.8]}},
+        {"goal_ranges": {**good["goal_ranges"], "vx": [1.0, 0.0]}},
+        {"goal_ranges": {**good["goal_ranges"], "vx": ["0", 1]}},
+        {"goal_ranges": {**good["goal_ranges"], "vx": [0, float("inf")]}},
+    ):
+        assert parse_goal_ranges(bad) is None, bad
+
+
+def test_forged_goals_on_the_network_are_ignored(scripted_policy, zenoh_connector) -> None:
+    policy: ScriptedPolicy = scripted_policy()
+    policy.goal_ranges = {"vx": [0.0, 0.8], "yaw_rate": [-0.5, 0.5], "height": [0.2, 0.32]}
+    with (
+        open_session(zenoh_connector) as attacker,
+        ZenohTransport(zenoh_connector, KEYS, "go1") as robot,
+    ):
+        assert _wait(lambda: robot.goals.ranges is not None), "ranges never arrived"
+        policy.session.put(KEYS.goal("go1"), encode(Goal("go1", 0.4, 0.0, 0.27, seq=7)))
+        assert _wait(lambda: robot.goals.get() is not None)
+        attacker.put(KEYS.goal("go1"), encode(Goal("go1", 3.0, 0.0, 0.27, seq=8)))  # too fast
+        attacker.put(KEYS.goal("go1"), encode(Goal("go1", 0.1, 0.0, 0.27, seq=7)))  # replayed
+        assert _wait(lambda: robot.goals.rejected == 2)
+        assert robot.goals.get().vx == 0.4
+
+
+def _request(seq: int) -> InferenceRequest:
+    now = time.time()
+    return InferenceRequest(
+        robot_id="go1",
+        seq=seq,
+        tick=seq,
+        sent_at=now,
+        deadline=now + 5,
+        states=np.zeros((8, 30), np.float32),
+        actions=np.zeros((8, 12), np.float32),
+        goals=np.zeros((8, 3), np.float32),
+    )
+
+
+def _rogue(session, server_id: str):  # type: ignore[no-untyped-def]
+    def answer(query) -> None:  # type: ignore[no-untyped-def]
+        reply = InferenceReply(
+            robot_id="go1",
+            seq=1,
+            tick=1,
+            actions=np.full((4, 12), 9.0, np.float32),  # joint targets far off their limits
+            checkpoint_id="rogue",
+            server_id=server_id,
+            queue_ms=0.0,
+            infer_ms=0.0,
+            batch_size=1,
+        )
+        query.reply(query.key_expr, encode(reply))
+
+    return session.declare_queryable(KEYS.infer_all(), answer)
+
+
+def _answers(robot: ZenohTransport, seq: int) -> list:  # type: ignore[type-arg]
+    robot.request(_request(seq), timeout=2.0)
+    robot.inbox.wait_for(seq, 4.0)
+    return [r for r in robot.inbox.drain() if r.request_seq == seq]
+
+
+def test_replies_from_a_server_without_a_token_are_ignored(
+    zenoh_listener: ZenohConfig, zenoh_connector: ZenohConfig
+) -> None:
+    with (
+        open_session(zenoh_listener) as attacker,
+        ZenohTransport(zenoh_connector, KEYS, "go1") as robot,
+    ):
+        queryable = _rogue(attacker, "rogue")
+        assert robot.wait_for_policy(5.0)
+        answers = _answers(robot, 1)
+        assert answers and all(a.reply is None and a.error_code == UNTRUSTED for a in answers)
+        assert robot.untrusted_replies >= 1
+        queryable.undeclare()
+
+
+def test_configured_server_ids_exclude_every_other(
+    zenoh_listener: ZenohConfig, zenoh_connector: ZenohConfig
+) -> None:
+    # The rogue even holds a server liveliness token; the robot trusts only `srv-a`.
+    with (
+        open_session(zenoh_listener) as attacker,
+        ZenohTransport(zenoh_connector, KEYS, "go1", trusted_servers=("srv-a",)) as robot,
+    ):
+        token = attacker.liveliness().declare_token(KEYS.server_alive("rogue"))
+        queryable = _rogue(attacker, "rogue")
+        assert robot.wait_for_policy(5.0)
+        answers = _answers(robot, 1)
+        assert answers and all(a.error_code == UNTRUSTED for a in answers)
+        queryable.undeclare()
+        token.undeclare()
+
+
+def test_replies_from_a_live_server_are_taken(
+    zenoh_listener: ZenohConfig, zenoh_connector: ZenohConfig
+) -> None:
+    with (
+        open_session(zenoh_listener) as server,
+        ZenohTransport(zenoh_connector, KEYS, "go1") as robot,
+    ):
+        token = server.liveliness().declare_token(KEYS.server_alive("srv-a"))
+        queryable = _rogue(server, "srv-a")
+        assert robot.wait_for_policy(5.0)
+        assert _wait(lambda: robot.trust.trusts("srv-a"))
+        answers = _answers(robot, 1)
+        assert any(a.reply is not None and a.reply.server_id == "srv-a" for a in answers)
+        queryable.undeclare()
+        token.undeclare()
+        assert _wait(lambda: not robot.trust.trusts("srv-a"))  # the token went: so does trust
