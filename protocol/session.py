@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 ZENOH_MODES = ("peer", "client", "router")
+LOOPBACK_LISTEN = "tcp/127.0.0.1:0"  # a peer's listener when none is given
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,11 @@ class ZenohConfig:
                 conf.insert_json5("connect/retry", json.dumps(retry))
         if self.listen:
             conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        elif self.mode == "peer" and not self.config_file:
+            # Left alone, a zenoh peer listens on every interface (tcp/[::]:0), so anyone who
+            # can reach the machine joins the network. A peer that was given nowhere to listen
+            # listens on loopback only; say `listen` to be reachable from elsewhere.
+            conf.insert_json5("listen/endpoints", json.dumps([LOOPBACK_LISTEN]))
         conf.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
         for key, value in self.overrides.items():
             conf.insert_json5(key, json.dumps(value))
@@ -112,7 +118,8 @@ def add_zenoh_arguments(parser: Any) -> None:
     parser.add_argument(
         "--zenoh-listen",
         default=env("DIFFUSELOCO_ZENOH_LISTEN", ""),
-        help="comma-separated endpoints to listen on (env DIFFUSELOCO_ZENOH_LISTEN)",
+        help="comma-separated endpoints to listen on; a peer without any listens on loopback "
+        "only (env DIFFUSELOCO_ZENOH_LISTEN)",
     )
     parser.add_argument(
         "--zenoh-config",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 
@@ -131,3 +132,14 @@ def test_query_and_publication_over_loopback(zenoh_listener, zenoh_connector) ->
         assert received and received[0].robot_id == "go1-0"
         subscriber.undeclare()
         queryable.undeclare()
+
+
+def test_a_peer_told_nowhere_to_listen_listens_on_loopback_only() -> None:
+    # zenoh's own default for a peer is tcp/[::]:0: every interface, so any host that can reach
+    # the robot or the demo could join its network.
+    doc = json.loads(str(ZenohConfig(mode="peer", connect=("tcp/127.0.0.1:7447",)).to_zenoh()))
+    assert doc["listen"]["endpoints"] == ["tcp/127.0.0.1:0"]
+    given = ZenohConfig(mode="peer", listen=("tcp/0.0.0.0:7447",)).to_zenoh()
+    assert json.loads(str(given))["listen"]["endpoints"] == ["tcp/0.0.0.0:7447"]
+    client = ZenohConfig(mode="client", connect=("tcp/127.0.0.1:7447",)).to_zenoh()
+    assert "tcp/127.0.0.1:0" not in json.dumps(json.loads(str(client))["listen"])  # never listens
