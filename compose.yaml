@@ -1,6 +1,7 @@
 # diffuseloco: Zenoh router + inference server (control surface on :8000) + one simulated Go1.
 #
 #   cp .env.example .env            # then set DIFFUSELOCO_API_TOKEN in .env
+#   python3 deploy/zenoh/make_acl.py --robots go1-0 --chown 10001:10001   # zenoh users + ACL
 #   docker compose up --build       # control page: http://localhost:8000/
 #   docker compose --profile fleet up --scale fleet=4    # + 4 robots named after their hostnames
 #   docker compose --profile rest up                     # + a router with zenoh's REST API on :8001
@@ -9,13 +10,13 @@
 # Every service joins the router by endpoint (multicast scouting is off everywhere: it does not
 # cross Docker networks). The server and robots read their settings from DIFFUSELOCO_* variables,
 # the same ones `diffuseloco serve|robot --help` names. See deploy/README.md.
+# Zenoh access control is on by default: each service logs in to the router as its own user
+# (deploy/zenoh/generated/, written by make_acl.py), and a robot may speak only for itself.
 name: diffuseloco
 
 x-zenoh-client: &zenoh-client
   DIFFUSELOCO_ZENOH_MODE: client
   DIFFUSELOCO_ZENOH_CONNECT: ${DIFFUSELOCO_ZENOH_CONNECT:-tcp/router:7447}
-  # A zenoh JSON5 file for TLS / user-password (e.g. /etc/diffuseloco/zenoh/client-tls.json5).
-  DIFFUSELOCO_ZENOH_CONFIG: ${DIFFUSELOCO_ZENOH_CONFIG:-}
   DIFFUSELOCO_ZENOH_PREFIX: ${DIFFUSELOCO_ZENOH_PREFIX:-diffuseloco}
   DIFFUSELOCO_LOG_LEVEL: ${DIFFUSELOCO_LOG_LEVEL:-INFO}
 
@@ -75,7 +76,7 @@ services:
   router:
     image: eclipse/zenoh:1.10.2
     # The image's entrypoint runs `zenohd "$@"`.
-    command: ["-c", "/etc/zenoh/${ZENOH_ROUTER_CONFIG:-router.json5}"]
+    command: ["-c", "/etc/zenoh/${ZENOH_ROUTER_CONFIG:-generated/router-acl.json5}"]
     restart: unless-stopped
     init: true
     environment:
@@ -98,6 +99,9 @@ services:
     command: ["serve"]
     environment:
       <<: *zenoh-client
+      # Zenoh user `server` (deploy/zenoh/make_acl.py); a JSON5 file for TLS etc. otherwise.
+      DIFFUSELOCO_ZENOH_CONFIG: ${DIFFUSELOCO_SERVER_ZENOH_CONFIG:-/etc/diffuseloco/zenoh/generated/client-server.json5}
+      DIFFUSELOCO_ALLOWED_HOSTS: ${DIFFUSELOCO_ALLOWED_HOSTS:-}
       DIFFUSELOCO_API_TOKEN: ${DIFFUSELOCO_API_TOKEN:?set DIFFUSELOCO_API_TOKEN in .env (copy .env.example)}
       DIFFUSELOCO_CHECKPOINT_DIR: /checkpoints
       DIFFUSELOCO_CHECKPOINT: ${DIFFUSELOCO_CHECKPOINT:-go1_walk.onnx}
@@ -134,6 +138,8 @@ services:
     environment:
       <<: *zenoh-client
       DIFFUSELOCO_ROBOT_ID: ${DIFFUSELOCO_ROBOT_ID:-go1-0}
+      # The zenoh user named like the robot: it may publish and query only as that id.
+      DIFFUSELOCO_ZENOH_CONFIG: ${DIFFUSELOCO_ROBOT_ZENOH_CONFIG:-/etc/diffuseloco/zenoh/generated/client-go1-0.json5}
     volumes:
       - ./deploy/zenoh:/etc/diffuseloco/zenoh:ro
 
@@ -146,12 +152,16 @@ services:
     environment:
       <<: *zenoh-client
       DIFFUSELOCO_ROBOT_ID: auto
+      # Hostname ids cannot be known in advance: the shared user `fleet` (make_acl.py --fleet)
+      # may act as any robot id. Named robots with their own users are the stronger choice.
+      DIFFUSELOCO_ZENOH_CONFIG: ${DIFFUSELOCO_FLEET_ZENOH_CONFIG:-/etc/diffuseloco/zenoh/generated/client-fleet.json5}
     volumes:
       - ./deploy/zenoh:/etc/diffuseloco/zenoh:ro
     deploy:
       replicas: ${DIFFUSELOCO_FLEET_SIZE:-3}
 
-  # Debugging only: a second router with zenoh's REST plugin, joined to the main one.
+  # Debugging only: a second router with zenoh's REST plugin, joined to the main one. It has no
+  # zenoh user, so it joins only a router without access control (ZENOH_ROUTER_CONFIG=router.json5).
   #   curl http://localhost:8001/@/*/router
   zenoh-rest:
     image: eclipse/zenoh:1.10.2

@@ -8,6 +8,7 @@ here for the forms the file uses (`${VAR}`, `${VAR:-default}`, `${VAR-default}`,
 
 from __future__ import annotations
 
+import functools
 import importlib.resources
 import json
 import re
@@ -127,6 +128,33 @@ def service_environment(service: Mapping[str, Any]) -> dict[str, str]:
     return {str(k): "" if v is None else str(v) for k, v in env.items()}
 
 
+def load_make_acl() -> Any:
+    """deploy/zenoh/make_acl.py as a module (a stdlib-only script, not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_acl", ZENOH_DIR / "make_acl.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@functools.cache
+def zenoh_dir_with_acl() -> Path:
+    """A copy of deploy/zenoh with generated/ filled in as a deployment's first step does
+    (`make_acl.py --robots go1-0 --fleet`), the credentials path pointing into the copy."""
+    import shutil
+    import tempfile
+
+    root = Path(tempfile.mkdtemp(prefix="zenoh-dir-")) / "zenoh"
+    shutil.copytree(ZENOH_DIR, root, ignore=shutil.ignore_patterns("generated", "certs"))
+    generated = root / "generated"
+    load_make_acl().generate(
+        generated, ["go1-0"], fleet=True, dictionary_file=str(generated / "credentials.txt")
+    )
+    return root
+
+
 def is_our_image(service: Mapping[str, Any]) -> bool:
     return "build" in service or str(service.get("image", "")).startswith(OUR_IMAGE_PREFIX)
 
@@ -186,4 +214,6 @@ def deploy() -> Any:
         service_environment=service_environment,
         is_our_image=is_our_image,
         example_env=example_env,
+        load_make_acl=load_make_acl,
+        zenoh_dir_with_acl=zenoh_dir_with_acl,
     )

@@ -63,7 +63,8 @@ def test_router_service(compose: dict[str, Any], deploy: Any) -> None:
     config = command[command.index("-c") + 1]
     assert config.startswith("/etc/zenoh/")
     assert "./deploy/zenoh:/etc/zenoh:ro" in router["volumes"]
-    assert (deploy.ZENOH_DIR / config.removeprefix("/etc/zenoh/")).is_file()
+    # The default, generated/router-acl.json5, is what make_acl.py writes before `compose up`.
+    assert (deploy.zenoh_dir_with_acl() / config.removeprefix("/etc/zenoh/")).is_file()
     assert any(str(p).split(":")[-1] == "7447/tcp" for p in router["ports"])
     # The REST plugin stays off: no --rest-http-port, and no 8000 published by this router.
     assert "--rest-http-port" not in command
@@ -97,7 +98,11 @@ def test_every_app_service_joins_the_router_by_endpoint(
         assert services[name]["depends_on"]["router"]["condition"] == "service_healthy", name
     for name in ("router", "zenoh-rest"):
         config = services[name]["command"][services[name]["command"].index("-c") + 1]
-        assert (deploy.ZENOH_DIR / config.removeprefix("/etc/zenoh/")).is_file(), name
+        assert (deploy.zenoh_dir_with_acl() / config.removeprefix("/etc/zenoh/")).is_file(), name
+    for name in ours:  # each logs in to the router with a client file make_acl.py writes
+        config = deploy.service_environment(services[name])["DIFFUSELOCO_ZENOH_CONFIG"]
+        relative = config.removeprefix("/etc/diffuseloco/zenoh/")
+        assert (deploy.zenoh_dir_with_acl() / relative).is_file(), name
 
 
 def test_restart_healthchecks_and_dependencies(compose: dict[str, Any]) -> None:
@@ -200,9 +205,9 @@ def test_env_example_holds_no_secret(deploy: Any) -> None:
             classes = sum(bool(re.search(p, run)) for p in (r"[a-z]", r"[A-Z]", r"[0-9]"))
             assert classes < 3, f"{key} looks like a real secret"
     assert not re.search(r"-----BEGIN [A-Z ]*PRIVATE KEY-----", text)
-    # The zenoh credential templates carry placeholders only.
-    creds = (deploy.ZENOH_DIR / "credentials.txt.example").read_text().split()
-    assert creds and all(":" in line and "CHANGE_ME" in line.split(":", 1)[1] for line in creds)
+    # The zenoh credential template carries a placeholder only (make_acl.py writes real ones
+    # into deploy/zenoh/generated/, which git ignores).
+    assert "generated/" in (deploy.ZENOH_DIR / ".gitignore").read_text().split()
     assert '"CHANGE_ME"' in (deploy.ZENOH_DIR / "client-usrpwd.json5").read_text()
 
 

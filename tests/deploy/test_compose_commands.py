@@ -22,12 +22,16 @@ HOSTNAME = "3f2a9c81d0b7"  # what a compose replica's hostname looks like (its c
 def use_service_env(
     monkeypatch: pytest.MonkeyPatch, service: dict[str, Any], deploy: Any
 ) -> dict[str, str]:
-    """The process environment a container of this service starts with (DIFFUSELOCO_* only)."""
+    """The process environment a container of this service starts with (DIFFUSELOCO_* only);
+    the zenoh client file it names under the deploy/zenoh mount is read from a generated copy."""
     for key in list(os.environ):
         if key.startswith("DIFFUSELOCO_"):
             monkeypatch.delenv(key)
     env = deploy.service_environment(service)
+    mount = "/etc/diffuseloco/zenoh/"
     for key, value in env.items():
+        if value.startswith(mount):
+            value = str(deploy.zenoh_dir_with_acl() / value.removeprefix(mount))
         monkeypatch.setenv(key, value)
     return env
 
@@ -62,7 +66,9 @@ def test_every_service_command_parses(
         assert args.zenoh_mode == "client", name
         assert args.zenoh_connect == "tcp/router:7447", name
         assert args.zenoh_listen == "", name
-        assert args.zenoh_config is None, name
+        # Access control is on: each service logs in as its own zenoh user.
+        user = {"server": "server", "robot": "go1-0", "fleet": "fleet"}[name]
+        assert args.zenoh_config.endswith(f"/generated/client-{user}.json5"), name
         assert args.zenoh_prefix == "diffuseloco", name
 
 

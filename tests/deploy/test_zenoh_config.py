@@ -43,11 +43,11 @@ def test_the_expected_files_exist() -> None:
     assert {
         "router.json5",
         "router-tls.json5",
-        "router-acl.json5",
         "router-rest.json5",
         "client-tls.json5",
         "client-usrpwd.json5",
     } <= names
+    assert (ZENOH_DIR / "make_acl.py").is_file()  # writes generated/router-acl.json5 and users
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
@@ -71,10 +71,10 @@ def test_router_config() -> None:
     assert doc["transport"]["auth"]["usrpwd"]["dictionary_file"] is None
 
 
-def test_commented_examples_use_real_key_names() -> None:
+def test_commented_examples_use_real_key_names(deploy: Any) -> None:
     """Every `key:` in the commented blocks of router.json5 is a key zenoh 1.x knows."""
     known = all_keys(json.loads(str(zenoh.Config())))
-    for path in CONFIGS:
+    for path in [*CONFIGS, deploy.zenoh_dir_with_acl() / "generated" / "router-acl.json5"]:
         known |= all_keys(load(path)[1])
     commented = set()
     for line in (ZENOH_DIR / "router.json5").read_text().splitlines():
@@ -109,24 +109,74 @@ def test_tls_configs() -> None:
     assert ctls["connect_certificate"] and ctls["connect_private_key"]
 
 
-def test_acl_config_covers_every_channel() -> None:
-    _, doc = load(ZENOH_DIR / "router-acl.json5")
+def test_generated_acl_gives_each_robot_only_its_own_keys(deploy: Any) -> None:
+    generated = deploy.zenoh_dir_with_acl() / "generated"
+    _, doc = load(generated / "router-acl.json5")
     acl = doc["access_control"]
     assert acl["enabled"] is True and acl["default_permission"] == "deny"
     assert doc["transport"]["auth"]["usrpwd"]["dictionary_file"]
-    rule_ids = {r["id"] for r in acl["rules"]}
-    for policy in acl["policies"]:
-        assert set(policy["rules"]) <= rule_ids
-        assert set(policy["subjects"]) <= {s["id"] for s in acl["subjects"]}
-    exprs = {e for r in acl["rules"] for e in r["key_exprs"]}
-    for key in (
-        KEYS.infer_all(),
-        KEYS.state_all(),
-        KEYS.telemetry_all(),
-        f"{KEYS.prefix}/robot/*/goal",
-        f"{KEYS.prefix}/alive/**",
-    ):
-        assert key in exprs, key
+    rules = {r["id"]: r for r in acl["rules"]}
+    subjects = {s["id"]: s["usernames"] for s in acl["subjects"]}
+    by_user = {
+        user: [rules[r] for r in policy["rules"]]
+        for policy in acl["policies"]
+        for subject in policy["subjects"]
+        for user in subjects[subject]
+    }
+    assert set(by_user) == {"server", "observer", "go1-0", "fleet"}
+    p = KEYS.prefix
+    own = {
+        f"{p}/policy/infer/*",  # egress declare_queryable only: seeing that a server exists
+        f"{p}/robot/*/state",  # egress declare_subscriber only: seeing that someone listens
+        f"{p}/robot/*/telemetry",
+        f"{p}/policy/infer/go1-0",
+        f"{p}/policy/checkpoint",
+        f"{p}/robot/go1-0/state",
+        f"{p}/robot/go1-0/telemetry",
+        f"{p}/robot/go1-0/goal",
+        f"{p}/alive/robot/go1-0",
+        f"{p}/alive/server/*",
+    }
+    assert {e for r in by_user["go1-0"] for e in r["key_exprs"]} == own
+    robot_ingress = {
+        (m, e)
+        for r in by_user["go1-0"]
+        if "ingress" in r["flows"]
+        for m in r["messages"]
+        for e in r["key_exprs"]
+    }
+    wide = {e for r in by_user["go1-0"] for e in r["key_exprs"] if "*" in e}
+    for rule in by_user["go1-0"]:  # wildcards only where the robot learns of declarations
+        if set(rule["key_exprs"]) & wide - {f"{p}/alive/server/*"}:
+            assert rule["flows"] == ["egress"], rule
+            assert set(rule["messages"]) <= {"declare_queryable", "declare_subscriber"}, rule
+    assert ("put", f"{p}/robot/go1-0/goal") not in robot_ingress  # only the server sets goals
+    assert not any(m == "declare_queryable" for m, _ in robot_ingress)  # never a server
+    assert ("liveliness_token", f"{p}/alive/server/*") not in robot_ingress
+    server_ingress = {
+        (m, e)
+        for r in by_user["server"]
+        if "ingress" in r["flows"]
+        for m in r["messages"]
+        for e in r["key_exprs"]
+    }
+    assert ("put", f"{p}/robot/*/goal") in server_ingress
+    assert ("declare_queryable", KEYS.infer_all()) in server_ingress
+    credentials = (generated / "credentials.txt").read_text().split()
+    assert {line.split(":")[0] for line in credentials} == set(by_user)
+    assert all(len(line.split(":", 1)[1]) >= 24 for line in credentials)
+    assert (generated / "credentials.txt").stat().st_mode & 0o077 == 0
+
+
+def test_make_acl_keeps_passwords_and_refuses_bad_ids(deploy: Any, tmp_path: Path) -> None:
+    make_acl = deploy.load_make_acl()
+    first = make_acl.generate(tmp_path, ["go1-0"])
+    again = make_acl.generate(tmp_path, ["go1-0", "go1-1"])
+    assert again["go1-0"] == first["go1-0"] and again["server"] == first["server"]
+    for bad in (["server"], ["go1/0"], ["*"], ["a", "a"]):
+        with pytest.raises(ValueError):
+            make_acl.generate(tmp_path / "bad", bad)
+    assert make_acl.main(["--robots", "go1-0", "--out", str(tmp_path / "cli")]) == 0
 
 
 # --- live checks on loopback ---------------------------------------------------------------------
@@ -152,46 +202,27 @@ def _wait_for(predicate: Any, timeout: float = 5.0) -> bool:
 
 
 @pytest.fixture
-def acl_router(tmp_path: Path, zenoh_endpoint: str) -> Iterator[str]:
-    credentials = tmp_path / "credentials.txt"
-    credentials.write_text("server:server-test-pw\nrobot:robot-test-pw\n")
-    config = zenoh.Config.from_file(str(ZENOH_DIR / "router-acl.json5"))
+def acl_router(tmp_path: Path, zenoh_endpoint: str, deploy: Any) -> Iterator[tuple[str, Path]]:
+    """A router from make_acl.py's output for robots go1-0 and go1-1; yields the endpoint and
+    the directory of client files."""
+    out = tmp_path / "generated"
+    deploy.load_make_acl().generate(out, ["go1-0", "go1-1"], connect=zenoh_endpoint)
+    config = zenoh.Config.from_file(str(out / "router-acl.json5"))
     config.insert_json5("listen/endpoints", json.dumps([zenoh_endpoint]))
-    config.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(str(credentials)))
     session = zenoh.open(config)
     try:
-        yield zenoh_endpoint
+        yield zenoh_endpoint, out
     finally:
         session.close()
 
 
-def test_acl_lets_the_protocol_through_and_nothing_else(acl_router: str) -> None:
-    template = ZENOH_DIR / "client-usrpwd.json5"
+def test_acl_lets_each_robot_speak_only_for_itself(acl_router: tuple[str, Path]) -> None:
+    endpoint, out = acl_router
     with pytest.raises(zenoh.ZError):
-        _client(
-            acl_router,
-            template,
-            transport__auth__usrpwd__user="robot",
-            transport__auth__usrpwd__password="wrong",
-        )
-    server = _client(
-        acl_router,
-        template,
-        transport__auth__usrpwd__user="server",
-        transport__auth__usrpwd__password="server-test-pw",
-    )
-    robot = _client(
-        acl_router,
-        template,
-        transport__auth__usrpwd__user="robot",
-        transport__auth__usrpwd__password="robot-test-pw",
-    )
-    other_robot = _client(
-        acl_router,
-        template,
-        transport__auth__usrpwd__user="robot",
-        transport__auth__usrpwd__password="robot-test-pw",
-    )
+        _client(endpoint, out / "client-go1-0.json5", transport__auth__usrpwd__password="wrong")
+    server = _client(endpoint, out / "client-server.json5")
+    robot = _client(endpoint, out / "client-go1-0.json5")
+    other = _client(endpoint, out / "client-go1-1.json5")
     got: dict[str, list[bytes]] = {}
     lock = threading.Lock()
 
@@ -206,38 +237,46 @@ def test_acl_lets_the_protocol_through_and_nothing_else(acl_router: str) -> None
         declared = [
             server.declare_queryable(KEYS.infer_all(), lambda q: q.reply(q.key_expr, b"plan")),
             server.declare_subscriber(KEYS.telemetry_all(), recorder("telemetry")),
-            other_robot.declare_subscriber(KEYS.goal("go1-0"), recorder("goal")),
+            other.declare_subscriber(KEYS.goal("go1-1"), recorder("goal-1")),
+            robot.declare_subscriber(KEYS.goal("go1-0"), recorder("goal-0")),
             robot.liveliness().declare_token(KEYS.robot_alive("go1-0")),
-            # A robot posing as a server: the router must not route queries to it.
+            # go1-0 posing as go1-1 and as a server: the router must drop all of it.
+            robot.liveliness().declare_token(KEYS.robot_alive("go1-1")),
+            robot.liveliness().declare_token(KEYS.server_alive("fake")),
             robot.declare_queryable(KEYS.infer_all(), lambda q: q.reply(q.key_expr, b"forged")),
         ]
 
-        def ask() -> list[bytes]:
-            return [
-                r.ok.payload.to_bytes() for r in robot.get(KEYS.infer("go1-0"), timeout=1.0) if r.ok
-            ]
+        def ask(session: Any, robot_id: str) -> list[bytes]:
+            replies = session.get(KEYS.infer(robot_id), timeout=1.0)
+            return [r.ok.payload.to_bytes() for r in replies if r.ok]
 
         replies: list[bytes] = []
-        assert _wait_for(lambda: bool(replies.extend(ask()) or replies)), (
+        assert _wait_for(lambda: bool(replies.extend(ask(robot, "go1-0")) or replies)), (
             "robot got no inference reply"
         )
         assert set(replies) == {b"plan"}
+        # Another robot's inference key: the router does not pass the query on (only go1-0's
+        # own session-local queryable answers it); go1-1 hears the server, never go1-0.
+        assert b"plan" not in ask(robot, "go1-1")
+        assert _wait_for(lambda: set(ask(other, "go1-1")) == {b"plan"})
         server.put(KEYS.goal("go1-0"), b"from-server")
-        robot.put(KEYS.goal("go1-0"), b"from-robot")  # robots may not set goals
+        robot.put(KEYS.goal("go1-1"), b"from-robot")  # robots may not set goals
+        robot.put(KEYS.telemetry("go1-1"), b"forged")  # speaking for another robot
         robot.put(KEYS.telemetry("go1-0"), b"telemetry")
-        assert _wait_for(lambda: got.get("goal") and got.get("telemetry"))
+        assert _wait_for(lambda: got.get("goal-0") and got.get("telemetry"))
         time.sleep(0.3)
-        assert got["goal"] == [b"from-server"]
+        assert got["goal-0"] == [b"from-server"]
+        assert "goal-1" not in got
         assert got["telemetry"] == [b"telemetry"]
-        alive = [
-            str(r.ok.key_expr)
-            for r in server.liveliness().get(KEYS.robots_alive(), timeout=2.0)
-            if r.ok
-        ]
-        assert alive == [KEYS.robot_alive("go1-0")]
+
+        def alive(key: str) -> list[str]:
+            return [str(r.ok.key_expr) for r in server.liveliness().get(key, timeout=2.0) if r.ok]
+
+        assert alive(KEYS.robots_alive()) == [KEYS.robot_alive("go1-0")]
+        assert alive(KEYS.servers_alive()) == []
         del declared
     finally:
-        for session in (other_robot, robot, server):
+        for session in (other, robot, server):
             session.close()
 
 
