@@ -23,6 +23,7 @@ import os
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,16 +76,22 @@ def probe_checkpoint(data: bytes, config: ProbeConfig) -> ProbeResult:
         "--runs",
         str(config.latency_runs),
     ]
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    # The child imports this very package (PYTHONPATH) and runs in an empty directory: nothing
+    # in the server's working directory is on its path or reachable by a relative file name.
+    package_root = str(Path(__file__).resolve().parents[1])
+    path = os.pathsep.join(p for p in (package_root, os.environ.get("PYTHONPATH", "")) if p)
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": path}
     try:
-        done = subprocess.run(
-            command,
-            input=data,
-            capture_output=True,
-            timeout=config.timeout_s,
-            env=env,
-            check=False,
-        )
+        with tempfile.TemporaryDirectory(prefix="probe-") as empty:
+            done = subprocess.run(
+                command,
+                input=data,
+                capture_output=True,
+                timeout=config.timeout_s,
+                env=env,
+                cwd=empty,
+                check=False,
+            )
     except subprocess.TimeoutExpired as exc:
         raise CheckpointError(
             f"trial run did not finish within {config.timeout_s:.0f} s; refused"

@@ -112,3 +112,17 @@ def test_fleet_json_layout(tmp_path: Path) -> None:
         assert row["replies"] <= row["requests"] and 0.0 <= row["miss_rate"] <= 1.0
     assert set(data["headline"]) == {"batch32"} and data["server_args"] == []
     assert "Headline:" in proc.stdout
+
+
+def test_sse_flood_json_layout(tmp_path: Path) -> None:
+    """The event-stream flood, briefly: past the cap (32) streams are refused, requests flow."""
+    out = tmp_path / "sse.json"
+    proc = _run(
+        "sse_flood.py",
+        *("--streams", "0,40", "--duration", "1", "--json", str(out)),
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = json.loads(out.read_text())
+    assert [(r["streams_opened"], r["streams_accepted"]) for r in rows] == [(0, 0), (40, 32)]
+    assert all(r["requests"] > 0 and math.isfinite(r["p95_ms"]) for r in rows)
