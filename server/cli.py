@@ -38,6 +38,12 @@ _FLAGS: dict[str, str] = {
     "seed": "seed",
     "deadline_slack_ms": "deadline_slack_ms",
     "realtime_priority": "realtime_priority",
+    "allowed_hosts": "allowed_hosts",
+    "header_timeout_s": "header_timeout_s",
+    "max_event_streams": "max_event_streams",
+    "candidate_max_memory_mb": "candidate_max_memory_mb",
+    "candidate_max_latency_ms": "candidate_max_latency_ms",
+    "candidate_timeout_s": "candidate_timeout_s",
     "zenoh_mode": "zenoh_mode",
     "zenoh_connect": "zenoh_connect",
     "zenoh_listen": "zenoh_listen",
@@ -84,6 +90,24 @@ def register(sub: Any) -> None:
         type=int,
         help="run the server under SCHED_FIFO at this priority, 1-99 (needs CAP_SYS_NICE; default 0 = off)",
     )
+    add(
+        "--allowed-hosts",
+        help="Host names the control page is opened by besides loopback and --http-host, "
+        "comma-separated; others get 400 (DNS-rebinding guard; * = any)",
+    )
+    add("--header-timeout-s", type=float, help="time a client has to send its headers (default 10)")
+    add("--max-event-streams", type=int, help="concurrent /events subscribers (default 32)")
+    add(
+        "--candidate-max-memory-mb",
+        type=int,
+        help="address-space limit of a new checkpoint's trial run (default 1024)",
+    )
+    add(
+        "--candidate-max-latency-ms",
+        type=float,
+        help="slowest batch-1 inference a new checkpoint may take in its trial run (default 250)",
+    )
+    add("--candidate-timeout-s", type=float, help="wall-clock limit of the trial run (default 60)")
     add_zenoh_arguments(parser)
     parser.set_defaults(func=serve)
 
