@@ -80,7 +80,10 @@ def probe_checkpoint(data: bytes, config: ProbeConfig) -> ProbeResult:
     # in the server's working directory is on its path or reachable by a relative file name.
     package_root = str(Path(__file__).resolve().parents[1])
     path = os.pathsep.join(p for p in (package_root, os.environ.get("PYTHONPATH", "")) if p)
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": path}
+    # One thread everywhere: on a many-core host, BLAS thread pools and per-thread malloc arenas
+    # would otherwise reserve address space that the limit counts.
+    single = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    env = {**os.environ, **single, "MALLOC_ARENA_MAX": "2", "PYTHONPATH": path}
     try:
         with tempfile.TemporaryDirectory(prefix="probe-") as empty:
             done = subprocess.run(

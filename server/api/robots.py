@@ -25,7 +25,7 @@ def _robot_id(robot_id: str) -> str:
 
 @router.get("")
 def list_robots(fleet: FleetDep) -> list[dict[str, Any]]:
-    """Every robot heard from (telemetry or inference traffic) or sent a goal."""
+    """Every robot present now: holding a liveliness token and heard from in the last 30 s."""
     return fleet.robots()
 
 

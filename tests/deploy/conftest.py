@@ -19,6 +19,8 @@ from typing import Any
 import pytest
 import yaml
 
+from tests.deploy.zenoh_acl import load_make_acl
+
 REPO = Path(__file__).resolve().parents[2]
 COMPOSE_FILE = REPO / "compose.yaml"
 OVERRIDE_FILES = (REPO / "deploy" / "compose.gpu.yaml",)
@@ -126,17 +128,6 @@ def service_environment(service: Mapping[str, Any]) -> dict[str, str]:
     if isinstance(env, list):
         env = dict(item.split("=", 1) if "=" in item else (item, "") for item in env)
     return {str(k): "" if v is None else str(v) for k, v in env.items()}
-
-
-def load_make_acl() -> Any:
-    """deploy/zenoh/make_acl.py as a module (a stdlib-only script, not a package)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("make_acl", ZENOH_DIR / "make_acl.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @functools.cache

@@ -109,6 +109,17 @@ def test_tls_configs() -> None:
     assert ctls["connect_certificate"] and ctls["connect_private_key"]
 
 
+def _ingress(rules: list[dict[str, Any]]) -> set[tuple[str, str]]:
+    """(message, key expression) pairs these rules let into the router."""
+    return {
+        (m, e)
+        for r in rules
+        if "ingress" in r["flows"]
+        for m in r["messages"]
+        for e in r["key_exprs"]
+    }
+
+
 def test_generated_acl_gives_each_robot_only_its_own_keys(deploy: Any) -> None:
     generated = deploy.zenoh_dir_with_acl() / "generated"
     _, doc = load(generated / "router-acl.json5")
@@ -138,13 +149,7 @@ def test_generated_acl_gives_each_robot_only_its_own_keys(deploy: Any) -> None:
         f"{p}/alive/server/*",
     }
     assert {e for r in by_user["go1-0"] for e in r["key_exprs"]} == own
-    robot_ingress = {
-        (m, e)
-        for r in by_user["go1-0"]
-        if "ingress" in r["flows"]
-        for m in r["messages"]
-        for e in r["key_exprs"]
-    }
+    robot_ingress = _ingress(by_user["go1-0"])
     wide = {e for r in by_user["go1-0"] for e in r["key_exprs"] if "*" in e}
     for rule in by_user["go1-0"]:  # wildcards only where the robot learns of declarations
         if set(rule["key_exprs"]) & wide - {f"{p}/alive/server/*"}:
@@ -153,13 +158,7 @@ def test_generated_acl_gives_each_robot_only_its_own_keys(deploy: Any) -> None:
     assert ("put", f"{p}/robot/go1-0/goal") not in robot_ingress  # only the server sets goals
     assert not any(m == "declare_queryable" for m, _ in robot_ingress)  # never a server
     assert ("liveliness_token", f"{p}/alive/server/*") not in robot_ingress
-    server_ingress = {
-        (m, e)
-        for r in by_user["server"]
-        if "ingress" in r["flows"]
-        for m in r["messages"]
-        for e in r["key_exprs"]
-    }
+    server_ingress = _ingress(by_user["server"])
     assert ("put", f"{p}/robot/*/goal") in server_ingress
     assert ("declare_queryable", KEYS.infer_all()) in server_ingress
     credentials = (generated / "credentials.txt").read_text().split()

@@ -178,16 +178,6 @@ def test_tokens_never_appear_in_logs(server_process: Any) -> None:
 # --- zenoh access control ------------------------------------------------------------------------
 
 
-def _make_acl() -> Any:
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("make_acl", REPO / "deploy/zenoh/make_acl.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_acl_only_the_server_answers_and_sets_goals_with_the_real_parts(
     tmp_path: Path, ckpt_dir: Path, zenoh_endpoint: str, report: Any
 ) -> None:
@@ -200,10 +190,11 @@ def test_acl_only_the_server_answers_and_sets_goals_with_the_real_parts(
     from robot_client.config import RobotClientConfig
     from robot_client.loop import RobotClient
     from server.runner import start_server
+    from tests.deploy.zenoh_acl import load_make_acl
     from tests.reliability.conftest import settings_for
 
     generated = tmp_path / "generated"
-    _make_acl().generate(generated, ["go1", "go2"], connect=zenoh_endpoint)
+    load_make_acl().generate(generated, ["go1", "go2"], connect=zenoh_endpoint)
     config = zenoh.Config.from_file(str(generated / "router-acl.json5"))
     config.insert_json5("listen/endpoints", json.dumps([zenoh_endpoint]))
 

@@ -45,6 +45,18 @@ def decode_codes(action: np.ndarray) -> tuple[int, int]:
     return target, start
 
 
+def wait_until(predicate: Callable[[], object], timeout: float = 5.0) -> bool:
+    """Poll `predicate` every 10 ms; False if it is still falsy after `timeout` s."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
+
+
 # A fault script maps a request to one of: "reply", "drop", "duplicate", "error", "wrong_tick",
 # or a float (reply after that many seconds).
 Script = Callable[[InferenceRequest], object]

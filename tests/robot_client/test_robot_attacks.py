@@ -17,19 +17,10 @@ from protocol.messages import Goal, InferenceReply, InferenceRequest
 from protocol.session import ZenohConfig, open_session
 from robot_client.goal_gate import GoalGate, parse_goal_ranges
 from robot_client.transport import UNTRUSTED, ZenohTransport
-from tests.robot_client.conftest import ScriptedPolicy
+from tests.robot_client.conftest import ScriptedPolicy, wait_until
 
 KEYS = KeySpace()
 WALK = {"vx": (0.0, 0.8), "yaw_rate": (-0.5, 0.5), "height": (0.2, 0.32)}
-
-
-def _wait(predicate, timeout: float = 5.0) -> bool:  # type: ignore[no-untyped-def]
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.01)
-    return True
 
 
 def test_gate_refuses_out_of_range_and_replayed_goals() -> None:
@@ -76,12 +67,12 @@ def test_forged_goals_on_the_network_are_ignored(scripted_policy, zenoh_connecto
         open_session(zenoh_connector) as attacker,
         ZenohTransport(zenoh_connector, KEYS, "go1") as robot,
     ):
-        assert _wait(lambda: robot.goals.ranges is not None), "ranges never arrived"
+        assert wait_until(lambda: robot.goals.ranges is not None), "ranges never arrived"
         policy.session.put(KEYS.goal("go1"), encode(Goal("go1", 0.4, 0.0, 0.27, seq=7)))
-        assert _wait(lambda: robot.goals.get() is not None)
+        assert wait_until(lambda: robot.goals.get() is not None)
         attacker.put(KEYS.goal("go1"), encode(Goal("go1", 3.0, 0.0, 0.27, seq=8)))  # too fast
         attacker.put(KEYS.goal("go1"), encode(Goal("go1", 0.1, 0.0, 0.27, seq=7)))  # replayed
-        assert _wait(lambda: robot.goals.rejected == 2)
+        assert wait_until(lambda: robot.goals.rejected == 2)
         assert robot.goals.get().vx == 0.4
 
 
@@ -165,9 +156,9 @@ def test_replies_from_a_live_server_are_taken(
         token = server.liveliness().declare_token(KEYS.server_alive("srv-a"))
         queryable = _rogue(server, "srv-a")
         assert robot.wait_for_policy(5.0)
-        assert _wait(lambda: robot.trust.trusts("srv-a"))
+        assert wait_until(lambda: robot.trust.trusts("srv-a"))
         answers = _answers(robot, 1)
         assert any(a.reply is not None and a.reply.server_id == "srv-a" for a in answers)
         queryable.undeclare()
         token.undeclare()
-        assert _wait(lambda: not robot.trust.trusts("srv-a"))  # the token went: so does trust
+        assert wait_until(lambda: not robot.trust.trusts("srv-a"))  # the token went: so does trust

@@ -14,22 +14,13 @@ from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
 from robot_client.loop import RobotClient
 from robot_client.recorder import record
-from tests.robot_client.conftest import ScriptedPolicy
+from tests.robot_client.conftest import ScriptedPolicy, wait_until
 
 KEYS = KeySpace()
 
 
 def robot_config(zenoh: ZenohConfig, **kwargs) -> RobotClientConfig:
     return RobotClientConfig(robot_id="go1", zenoh=zenoh, startup_wait=5.0, **kwargs)
-
-
-def wait_until(predicate, timeout: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.01)
-    return True
 
 
 def test_goals_enter_the_history_and_default_to_standing(scripted_policy, zenoh_connector) -> None:
