@@ -13,6 +13,7 @@ import asyncio
 import collections
 import contextlib
 import threading
+import weakref
 from typing import Any
 
 EVENT_BUFFER = 256
@@ -68,7 +69,10 @@ class EventBus:
     def __init__(self, max_subscribers: int = 32) -> None:
         self.max_subscribers = max_subscribers
         self._lock = threading.Lock()
-        self._subscribers: set[EventSubscription] = set()
+        # Weak: a stream whose generator never started (the client left before the response
+        # began) never reaches its `finally` to unsubscribe; its subscription then goes with it
+        # instead of holding one of the capped slots for good.
+        self._subscribers: weakref.WeakSet[EventSubscription] = weakref.WeakSet()
 
     def subscribe(self, loop: asyncio.AbstractEventLoop) -> EventSubscription:
         with self._lock:

@@ -170,6 +170,22 @@ def test_event_streams_are_capped(server_factory: Callable[..., RunningServer]) 
             assert again.status_code == 200
 
 
+def test_streams_dropped_at_once_give_their_slots_back(
+    server_factory: Callable[..., RunningServer],
+) -> None:
+    # Clients that ask for /events and hang up at once, over and over, must not use up the cap.
+    server = server_factory(max_event_streams=4)
+    for _ in range(40):
+        with _connect(server) as sock:
+            sock.sendall(f"GET /events HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\n\r\n".encode())
+    wait_until(lambda: server.context.fleet.events.count() == 0)
+    with (
+        httpx.Client(base_url=server.http_url, timeout=10.0) as http,
+        http.stream("GET", "/events") as again,
+    ):
+        assert again.status_code == 200
+
+
 def test_event_stream_delivers_without_polling(server: RunningServer) -> None:
     got: list[str] = []
 
