@@ -249,15 +249,19 @@ def test_acl_lets_each_robot_speak_only_for_itself(acl_router: tuple[str, Path])
             replies = session.get(KEYS.infer(robot_id), timeout=1.0)
             return [r.ok.payload.to_bytes() for r in replies if r.ok]
 
+        # go1-0's own queryable may answer go1-0's queries inside its session (zenoh delivers
+        # session-local queries without the router), so the router's part is seen from go1-1:
+        # it hears the server and never go1-0's forged queryable.
         replies: list[bytes] = []
-        assert _wait_for(lambda: bool(replies.extend(ask(robot, "go1-0")) or replies)), (
+        assert _wait_for(lambda: b"plan" in (replies.extend(ask(robot, "go1-0")) or replies)), (
             "robot got no inference reply"
         )
-        assert set(replies) == {b"plan"}
-        # Another robot's inference key: the router does not pass the query on (only go1-0's
-        # own session-local queryable answers it); go1-1 hears the server, never go1-0.
-        assert b"plan" not in ask(robot, "go1-1")
-        assert _wait_for(lambda: set(ask(other, "go1-1")) == {b"plan"})
+        other_replies: list[bytes] = []
+        assert _wait_for(lambda: bool(other_replies.extend(ask(other, "go1-1")) or other_replies))
+        for _ in range(3):
+            other_replies.extend(ask(other, "go1-1"))
+        assert set(other_replies) == {b"plan"}
+        assert b"plan" not in ask(robot, "go1-1")  # another robot's key: the router drops it
         server.put(KEYS.goal("go1-0"), b"from-server")
         robot.put(KEYS.goal("go1-1"), b"from-robot")  # robots may not set goals
         robot.put(KEYS.telemetry("go1-1"), b"forged")  # speaking for another robot
