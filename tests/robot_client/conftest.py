@@ -17,11 +17,12 @@ import pytest
 from protocol.codec import decode, encode
 from protocol.errors import ErrorCode
 from protocol.keys import KeySpace
-from protocol.messages import ErrorReply, InferenceReply, InferenceRequest
+from protocol.messages import CheckpointInfo, ErrorReply, InferenceReply, InferenceRequest
 from protocol.session import ZenohConfig
 from sim.env import STAND_ACTION
 
 CODE_STEP = 1e-3  # rad per code unit
+GOAL_RANGES = {"vx": [-1.0, 1.0], "yaw_rate": [-1.0, 1.0], "height": [0.2, 0.32]}
 CODE_MOD = 50
 TARGET_JOINT = 0  # FR hip carries (t0 + i) % CODE_MOD
 START_JOINT = 3  # FL hip carries t0 % CODE_MOD
@@ -42,6 +43,18 @@ def decode_codes(action: np.ndarray) -> tuple[int, int]:
     target = round((float(action[TARGET_JOINT]) - stand[TARGET_JOINT]) / CODE_STEP)
     start = round((float(action[START_JOINT]) - stand[START_JOINT]) / CODE_STEP)
     return target, start
+
+
+def wait_until(predicate: Callable[[], object], timeout: float = 5.0) -> bool:
+    """Poll `predicate` every 10 ms; False if it is still falsy after `timeout` s."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
 
 
 # A fault script maps a request to one of: "reply", "drop", "duplicate", "error", "wrong_tick",
@@ -68,9 +81,19 @@ class ScriptedPolicy:
         self._lock = threading.Lock()
         self._timers: list[threading.Timer] = []
         self.session = zenoh.open(config.to_zenoh())
-        self._queryable = self.session.declare_queryable(
-            KeySpace(prefix).infer_all(), self._on_query
+        keys = KeySpace(prefix)
+        self.goal_ranges = dict(GOAL_RANGES)
+        # What a real server also does: hold a server liveliness token (robots trust only such
+        # ids) and answer the checkpoint query (robots check goals against its ranges).
+        self._token = self.session.liveliness().declare_token(keys.server_alive("scripted"))
+        self._info = self.session.declare_queryable(keys.checkpoint_info(), self._on_info)
+        self._queryable = self.session.declare_queryable(keys.infer_all(), self._on_query)
+
+    def _on_info(self, query) -> None:
+        info = CheckpointInfo(
+            "scripted.onnx", "scripted", 0, {"goal_ranges": self.goal_ranges}, active=True
         )
+        query.reply(query.key_expr, encode(info))
 
     def _reply(self, query, req: InferenceRequest, tick: int | None = None) -> None:
         tick = req.tick if tick is None else tick
@@ -123,7 +146,8 @@ class ScriptedPolicy:
     def close(self) -> None:
         for timer in self._timers:
             timer.cancel()
-        self._queryable.undeclare()
+        for entity in (self._queryable, self._info, self._token):
+            entity.undeclare()
         self.session.close()
 
 
