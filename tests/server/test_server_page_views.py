@@ -9,6 +9,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -62,6 +63,13 @@ def offline_page(server: RunningServer) -> Iterator[tuple[Any, list[str], list[s
             page = browser.new_page(viewport={"width": 1280, "height": 1100})
             page.route("**/*", gate)
             page.on("pageerror", lambda exc: errors.append(str(exc)))
+            # Both pages must work under the server's CSP: a violation is a console error.
+            page.on(
+                "console",
+                lambda msg: (
+                    errors.append(msg.text) if "Content Security Policy" in msg.text else None
+                ),
+            )
             yield page, refused, errors
         finally:
             browser.close()
@@ -97,6 +105,15 @@ def walking_robot(server: RunningServer, zenoh_endpoint: str) -> Iterator[subpro
             proc.wait()
 
 
+def _wait_for(page: Any, selector: str, predicate: str, timeout_s: float) -> None:
+    """Poll a JS predicate on an element from Python: the page's CSP (no 'unsafe-eval') forbids
+    the string evaluation that playwright's wait_for_function runs inside the page."""
+    deadline = time.monotonic() + timeout_s
+    while not page.eval_on_selector(selector, predicate):
+        assert time.monotonic() < deadline, f"timed out waiting for {predicate} on {selector}"
+        page.wait_for_timeout(100)
+
+
 def _attr(page: Any, selector: str, name: str) -> int:
     value = page.eval_on_selector(selector, f"c => c.dataset.{name} || '0'")
     return int(value) if value.isdigit() else 0
@@ -111,9 +128,7 @@ def test_3d_view_and_plots_follow_a_walking_robot_and_a_swap(
     view, plots = ".robot[data-robot=go1] canvas.view3d", ".robot[data-robot=go1] canvas.plots"
     page.wait_for_selector(view, timeout=30_000)
     # walking: the robot drawn, and drawn differently a second later
-    page.wait_for_function(
-        f"Number(document.querySelector('{view}').dataset.frames || 0) > 40", timeout=60_000
-    )
+    _wait_for(page, view, "c => Number(c.dataset.frames || 0) > 40", 60)
     assert walking_robot.poll() is None, walking_robot.stderr.read().decode()[-2000:]
     first = page.eval_on_selector(view, "c => c.toDataURL()")
     assert page.eval_on_selector(view, COUNT_TRUNK_PIXELS) > 500, "no trunk drawn"
@@ -131,9 +146,8 @@ def test_3d_view_and_plots_follow_a_walking_robot_and_a_swap(
     assert page.locator("#checkpoints tbody tr").count() == len(SHIPPED)
     assert "ddim" in page.locator("#checkpoints tr[data-name='go1_walk_ddim5.onnx']").inner_text()
     page.click("button.activate[data-name='go1_walk_ddim5.onnx']")
-    page.wait_for_function(
-        "document.querySelector('#active-checkpoint').textContent.startsWith('go1_walk_ddim5.onnx')",
-        timeout=15_000,
+    _wait_for(
+        page, "#active-checkpoint", "e => e.textContent.startsWith('go1_walk_ddim5.onnx')", 15
     )
     new_id = wait_until(
         lambda: (
@@ -141,12 +155,8 @@ def test_3d_view_and_plots_follow_a_walking_robot_and_a_swap(
             and server.context.registry.active.checkpoint_id
         )
     )
-    page.wait_for_function(
-        f"document.querySelector('{view}').dataset.checkpoint === '{new_id}'", timeout=20_000
-    )
-    page.wait_for_function(
-        f"Number(document.querySelector('{plots}').dataset.swaps || 0) >= 1", timeout=10_000
-    )
+    _wait_for(page, view, f"c => c.dataset.checkpoint === '{new_id}'", 20)
+    _wait_for(page, plots, "c => Number(c.dataset.swaps || 0) >= 1", 10)
     assert not refused, refused
     assert not errors, errors
 
