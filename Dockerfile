@@ -1,5 +1,3 @@
-# syntax=docker/dockerfile:1
-#
 # diffuseloco deployment image: inference server (`diffuseloco serve`) and simulated robot
 # (`diffuseloco robot`). Only the `serve` extra is installed: ONNX Runtime, Zenoh, FastAPI, MuJoCo.
 # No torch: training and export happen elsewhere (`pip install '.[train]'`), the image only runs
@@ -8,6 +6,11 @@
 #   docker build -t diffuseloco .                          # CPU image (default target `runtime`)
 #   docker build --target gpu -t diffuseloco:gpu .         # onnxruntime-gpu instead of onnxruntime
 #   docker build --build-arg WITH_VIDEO=1 -t diffuseloco . # + libosmesa6 for offscreen video
+#   docker build --build-arg PIP_NO_INDEX=1 -t diffuseloco . # offline: wheels from wheelhouse/
+#
+# No `# syntax=` line: it makes BuildKit pull its frontend image from Docker Hub, which an offline
+# site (or a registry mirror without docker/dockerfile) cannot reach; the engine's built-in
+# frontend reads this file.
 #
 # MuJoCo physics needs no GPU. OSMesa is only for rendering videos headless (MUJOCO_GL=osmesa).
 
@@ -19,12 +22,19 @@ ARG DEBIAN_RELEASE=bookworm
 # ---------------------------------------------------------------------------------------------
 FROM python:${PYTHON_VERSION}-slim-${DEBIAN_RELEASE} AS builder
 
+# Wheels in wheelhouse/ (empty in git) are always looked at first; PIP_NO_INDEX=1 makes them
+# the only source, for a site without PyPI (`pip wheel -w wheelhouse '.[serve]' pip
+# setuptools wheel` on a machine that has it; scripts/compose_smoke.sh does that).
+ARG PIP_NO_INDEX=0
 ENV PIP_DISABLE_PIP_VERSION_CHECK=1 \
     PIP_NO_CACHE_DIR=1 \
+    PIP_FIND_LINKS=/wheels \
+    PIP_NO_INDEX=${PIP_NO_INDEX} \
     PYTHONDONTWRITEBYTECODE=1 \
     VIRTUAL_ENV=/opt/venv \
     PATH=/opt/venv/bin:$PATH
 
+COPY wheelhouse/ /wheels/
 RUN python -m venv /opt/venv && pip install --upgrade pip setuptools wheel
 
 WORKDIR /src

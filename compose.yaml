@@ -9,6 +9,9 @@
 # Every service joins the router by endpoint (multicast scouting is off everywhere: it does not
 # cross Docker networks). The server and robots read their settings from DIFFUSELOCO_* variables,
 # the same ones `diffuseloco serve|robot --help` names. See deploy/README.md.
+#
+# Healthchecks set no `start_interval`: Docker Engine < 25 (Debian 12's docker.io is 20.10) refuses
+# to create a container that has one. Short intervals instead keep start-up quick.
 name: diffuseloco
 
 x-zenoh-client: &zenoh-client
@@ -26,6 +29,8 @@ x-app: &app
     target: runtime
     args:
       WITH_VIDEO: ${DIFFUSELOCO_WITH_VIDEO:-0}
+      # 1: install only from wheelhouse/ (a site without PyPI; see that folder's README).
+      PIP_NO_INDEX: ${DIFFUSELOCO_PIP_NO_INDEX:-0}
       APP_UID: ${DIFFUSELOCO_UID:-10001}
       APP_GID: ${DIFFUSELOCO_GID:-10001}
   init: true
@@ -65,11 +70,10 @@ x-robot: &robot
         with open_session(cfg) as s:
             key = KeySpace(os.environ.get("DIFFUSELOCO_ZENOH_PREFIX") or "diffuseloco").robot_alive(rid)
             sys.exit(0 if any(r.ok for r in s.liveliness().get(key, timeout=3.0)) else 1)
-    interval: 30s
+    interval: 10s
     timeout: 10s
     retries: 3
     start_period: 60s
-    start_interval: 5s
 
 services:
   router:
@@ -87,11 +91,10 @@ services:
     healthcheck:
       # TCP check with the image's busybox nc (the router image is Alpine-based).
       test: ["CMD-SHELL", "nc -z 127.0.0.1 7447 || nc -z ::1 7447"]
-      interval: 10s
+      interval: 5s
       timeout: 3s
       retries: 5
       start_period: 10s
-      start_interval: 1s
 
   server:
     <<: *app
@@ -122,11 +125,10 @@ services:
         - python
         - -c
         - "import sys, urllib.request; sys.exit(0 if urllib.request.urlopen('http://127.0.0.1:8000/ready', timeout=3).status == 200 else 1)"
-      interval: 10s
+      interval: 5s
       timeout: 5s
       retries: 5
       start_period: 60s
-      start_interval: 2s
 
   robot:
     <<: *robot

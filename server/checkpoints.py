@@ -228,16 +228,24 @@ class CheckpointRegistry:
             logger.info("imported %s as %s", source, name)
         return name
 
-    def activate(self, name: str) -> CheckpointInfo:
+    def activate(self, name: str, *, must_persist: bool = True) -> CheckpointInfo:
         """Validate `name` fully, persist it as active, then swap it in. The old one keeps serving
-        if anything fails (CheckpointError, CheckpointNotFound, StorageError)."""
+        if anything fails (CheckpointError, CheckpointNotFound, StorageError).
+
+        `must_persist=False` (start-up only) swaps in even when ACTIVE cannot be written: a
+        read-only checkpoint directory then still serves, and only changes are refused (503)."""
         path = self.path_of(name)
         with self._activate_lock:
             if not path.is_file():
                 raise CheckpointNotFound(f"no checkpoint named {name!r}")
             engine = InferenceEngine.from_path(path, self.engine_config)
             record = json.dumps({"name": name, "checkpoint_id": engine.checkpoint_id}).encode()
-            write_atomic(self.directory, ACTIVE_FILE, [record])
+            try:
+                write_atomic(self.directory, ACTIVE_FILE, [record])
+            except StorageError as exc:
+                if must_persist:
+                    raise
+                logger.warning("serving %s without recording it in %s: %s", name, ACTIVE_FILE, exc)
             model = ActiveModel(name, engine)
             with self._swap_lock:
                 old, self._active = self._active, model
@@ -269,7 +277,7 @@ class CheckpointRegistry:
         persisted = self.persisted_name()
         if persisted is not None:
             try:
-                self.activate(persisted)
+                self.activate(persisted, must_persist=False)
                 return self._active
             except (CheckpointError, CheckpointNotFound, BadCheckpointName, StorageError) as exc:
                 logger.error("persisted checkpoint %r is not usable: %s", persisted, exc)
@@ -284,7 +292,7 @@ class CheckpointRegistry:
             raise CheckpointNotFound(
                 f"--checkpoint {fallback!r} is neither a file nor a name in {self.directory}"
             )
-        self.activate(name)
+        self.activate(name, must_persist=False)
         return self._active
 
 

@@ -161,3 +161,25 @@ def test_import_of_a_different_file_with_a_taken_name(ckpt_dir: Path, tmp_path: 
     )
     assert registry.import_file(other) == name  # idempotent
     assert registry.import_file(ckpt_dir / "b.onnx") == "b.onnx"
+
+
+def test_read_only_directory_still_serves_at_start_up(
+    ckpt_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A checkpoint directory the server cannot write (compose's ./checkpoints owned by the host
+    user, not the container's uid) must not stop start-up: the start-up checkpoint serves, and
+    only changes are refused."""
+
+    def denied(*_: object) -> None:
+        raise OSError(errno.EACCES, os.strerror(errno.EACCES))
+
+    monkeypatch.setattr("server.checkpoints.os.replace", denied)
+    registry = CheckpointRegistry(ckpt_dir, FAST)
+    registry.restore("a.onnx")
+    assert registry.active is not None and registry.active.name == "a.onnx"
+    assert registry.persisted_name() is None
+    with pytest.raises(StorageError):
+        registry.activate("b.onnx")  # a change that would not survive a restart is refused
+    assert registry.active.name == "a.onnx"
+    with pytest.raises(StorageError):
+        registry.upload("c.onnx", [b"data"])
