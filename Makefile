@@ -5,7 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install system-deps demo test lint format bench clean
+.PHONY: install system-deps demo test lint format bench compose-smoke clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -36,6 +36,12 @@ test: install system-deps lint
 
 bench: install
 	$(PY) bench/inference.py --json bench/results/inference.json
+
+# A real `docker compose up` on this machine (root; installs and starts a Docker engine if needed,
+# builds stand-in base images when Docker Hub is out of reach). Not part of `make test`: see
+# deploy/README.md, "Stand-in base images".
+compose-smoke: install
+	bash scripts/compose_smoke.sh
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -38,6 +38,8 @@ class Sample:
     vx: float  # m/s, base frame
     checkpoint_id: str
     fallen: bool
+    deadline_misses: int = 0  # cumulative since the robot started
+    latency_ms: float = -1.0  # last inference round trip
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,8 @@ class Verdict:
     checkpoints: list[str]
     ok: bool
     reason: str
+    deadline_misses: int = 0  # in the window: the robot's planner had no fresh plan in time
+    max_latency_ms: float = -1.0
 
 
 def judge(
@@ -71,7 +75,16 @@ def judge(
     elif expect_checkpoint is not None and checkpoints != [expect_checkpoint]:
         reason = f"telemetry names checkpoints {checkpoints}, expected only {expect_checkpoint}"
     return Verdict(
-        len(samples), mean_vx, goal_vx, tolerance, fallen, checkpoints, not reason, reason or "ok"
+        len(samples),
+        mean_vx,
+        goal_vx,
+        tolerance,
+        fallen,
+        checkpoints,
+        not reason,
+        reason or "ok",
+        samples[-1].deadline_misses - samples[0].deadline_misses,
+        max(s.latency_ms for s in samples),
     )
 
 
@@ -93,7 +106,13 @@ def watch(
             return
         with lock:
             samples.append(
-                Sample(float(message.base_lin_vel[0]), message.checkpoint_id, message.fallen)
+                Sample(
+                    float(message.base_lin_vel[0]),
+                    message.checkpoint_id,
+                    message.fallen,
+                    message.deadline_misses,
+                    message.latency_ms,
+                )
             )
 
     with open_session(config) as session:
