@@ -13,6 +13,11 @@
 x-loopback-client: &loopback-client
   DIFFUSELOCO_ZENOH_CONNECT: tcp/127.0.0.1:${ZENOH_PORT:-7447}
 
+# The image builds with no network at all: it installs from wheelhouse/ (DIFFUSELOCO_PIP_NO_INDEX=1),
+# which this proves, and the script's dockerd has no bridge for a build container to use.
+x-offline-build: &offline-build
+  network: none
+
 services:
   router:
     network_mode: host
@@ -27,6 +32,7 @@ services:
 
   server:
     network_mode: host
+    build: *offline-build
     ports: !reset []
     environment:
       <<: *loopback-client
@@ -44,5 +50,6 @@ services:
 
   robot:
     network_mode: host
+    build: *offline-build
     environment:
       <<: *loopback-client

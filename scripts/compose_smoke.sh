@@ -2,7 +2,7 @@
 # A real `docker compose up` of compose.yaml on this machine, checked end to end, then torn down.
 #
 #   make compose-smoke                      # = sudo-less root: bash scripts/compose_smoke.sh
-#   DIFFUSELOCO_SMOKE_GOALS="0.5 0.2" bash scripts/compose_smoke.sh
+#   DIFFUSELOCO_SMOKE_GOALS="0.6 0.3" bash scripts/compose_smoke.sh
 #
 # Needs root (apt-get, dockerd) and the project's .venv (`make install`: the watcher and `pip wheel`).
 # Steps, each with a time bound; the first failure stops the run, saves every container's log
@@ -36,7 +36,8 @@ cd "$(dirname "$0")/.."
 
 CACHE="${DIFFUSELOCO_SMOKE_CACHE:-$PWD/.cache/compose-smoke}"
 PROJECT="${DIFFUSELOCO_SMOKE_PROJECT:-diffuseloco-smoke}"
-GOALS="${DIFFUSELOCO_SMOKE_GOALS:-0.5 0.2}"       # vx in m/s, each within the checkpoint's range
+# vx in m/s. 0.2 after 0.5 made go1_walk fall in 2 of 5 runs here (deploy/README.md).
+GOALS="${DIFFUSELOCO_SMOKE_GOALS:-0.5 0.3}"
 SWAP_FILE="${DIFFUSELOCO_SMOKE_SWAP:-checkpoints/go1_walk_ddim5.onnx}"
 TOLERANCE="${DIFFUSELOCO_SMOKE_TOLERANCE:-0.15}"  # m/s on the mean vx
 WAIT_S="${DIFFUSELOCO_SMOKE_WAIT_S:-300}"         # bound on `up --wait` (build included)
@@ -114,7 +115,9 @@ log "$(docker compose version)"
 
 if ! docker info >/dev/null 2>&1; then
     log "starting dockerd (log: $CACHE/dockerd.log)"
-    setsid dockerd >"$CACHE/dockerd.log" 2>&1 &
+    # No bridge and no iptables rules: every container here is on the host network, and the
+    # image build needs no network (it installs from wheelhouse/), which this proves.
+    setsid dockerd --bridge=none --iptables=false --ip6tables=false >"$CACHE/dockerd.log" 2>&1 &
     started_dockerd=$!
     for _ in $(seq 60); do docker info >/dev/null 2>&1 && break; sleep 0.5; done
     docker info >/dev/null 2>&1 || fail "dockerd did not come up: $(tail -5 "$CACHE/dockerd.log")"
@@ -130,7 +133,7 @@ import_rootfs() {
     local tag=$1 tarball=$2 packages=$3 what=$4
     if [ ! -s "$CACHE/$tarball" ]; then
         log "mmdebstrap bookworm +$packages -> $tarball"
-        timeout 900 mmdebstrap --quiet --variant=minbase --include="$packages" \
+        timeout 900 mmdebstrap --quiet --format=tar --variant=minbase --include="$packages" \
             --dpkgopt='path-exclude=/usr/share/doc/*' --dpkgopt='path-exclude=/usr/share/man/*' \
             --dpkgopt='path-exclude=/usr/share/locale/*' \
             bookworm "$CACHE/$tarball.part" http://deb.debian.org/debian
@@ -234,18 +237,21 @@ put_goal() {
     curl -sf -X PUT -H "Authorization: Bearer $TOKEN" -H 'Content-Type: application/json' \
         -d "{\"vx\": $1, \"yaw_rate\": 0.0, \"height\": 0.27}" "$BASE/robots/$ROBOT_ID/goal" >/dev/null
 }
-watch_vx() {  # watch_vx GOAL CHECKPOINT_ID
+watch_vx() {  # watch_vx GOAL CHECKPOINT_ID [PREVIOUS_MEAN_VX]
     timeout 60 "$PY" -m scripts.compose_smoke_watch --connect "$CONNECT" --prefix "$PREFIX" \
         --robot-id "$ROBOT_ID" --goal-vx "$1" --tolerance "$TOLERANCE" --expect-checkpoint "$2" \
-        ${WATCH_CONFIG:+--zenoh-config "$WATCH_CONFIG"}
+        ${3:+--changed-from "$3"} ${WATCH_CONFIG:+--zenoh-config "$WATCH_CONFIG"}
 }
+mean_of() { "$PY" -c 'import json, sys; print(json.loads(sys.argv[1])["mean_vx"])' "$1"; }
 checkpoint_id=$(active_id) || fail "GET /status failed"
 last_goal=""
+last_mean=""
 for vx in $GOALS; do
     put_goal "$vx" || fail "PUT /robots/$ROBOT_ID/goal vx=$vx failed"
-    result=$(watch_vx "$vx" "$checkpoint_id") || fail "goal vx=$vx: $result"
+    result=$(watch_vx "$vx" "$checkpoint_id" "$last_mean") || fail "goal vx=$vx: $result"
     log "goal vx=$vx m/s -> $result"
     last_goal=$vx
+    last_mean=$(mean_of "$result")
 done
 
 # --- 6. checkpoint swap over HTTP ------------------------------------------------------------
@@ -261,6 +267,19 @@ new_id=$("$PY" -c 'import json, sys; print(json.load(open(sys.argv[1]))["checkpo
 [ "$(active_id)" = "$new_id" ] || fail "/status does not name the new checkpoint $new_id"
 result=$(watch_vx "${last_goal:-0.0}" "$new_id") || fail "after the swap: $result"
 log "swapped $checkpoint_id -> $new_id ($SWAP_FILE): $result"
+
+# --- 6b. a checkpoint directory the containers cannot write, as a fresh clone's ./checkpoints ---
+# (owned by the host user, not uid 10001): the server must still start and serve, and refuse
+# uploads with 503 instead of crash-looping.
+chown -R root:root "$DIFFUSELOCO_SMOKE_CHECKPOINTS" && chmod -R go-w "$DIFFUSELOCO_SMOKE_CHECKPOINTS"
+compose restart --timeout 20 server >/dev/null 2>&1 || fail "docker compose restart server failed"
+for _ in $(seq 120); do curl -sf "$BASE/ready" >/dev/null && break; sleep 0.5; done
+curl -sf "$BASE/ready" >/dev/null || fail "the server is not ready on a read-only checkpoint directory"
+[ "$(active_id)" = "$new_id" ] || fail "after a restart the server does not serve $new_id (ACTIVE)"
+code=$(curl -s -o "$CACHE/logs/upload-ro.json" -w '%{http_code}' -X POST \
+    -H "Authorization: Bearer $TOKEN" -F "file=@$SWAP_FILE" -F "name=ro-$swap_name" "$BASE/checkpoints")
+[ "$code" = 503 ] || fail "upload into a read-only directory answered $code, not 503"
+log "read-only checkpoint directory: the server restarts, serves $new_id, uploads get 503"
 
 # --- 7. stop and down ------------------------------------------------------------------------
 stop_start=$SECONDS

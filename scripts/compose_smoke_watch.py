@@ -57,9 +57,15 @@ class Verdict:
 
 
 def judge(
-    samples: list[Sample], goal_vx: float, tolerance: float, expect_checkpoint: str | None = None
+    samples: list[Sample],
+    goal_vx: float,
+    tolerance: float,
+    expect_checkpoint: str | None = None,
+    changed_from: float | None = None,
 ) -> Verdict:
-    """Mean vx within `tolerance` of the goal, no fall, and (if given) only `expect_checkpoint`.
+    """Mean vx within `tolerance` of the goal, no fall, (if given) only `expect_checkpoint`, and
+    (if given) a mean that moved from `changed_from` by at least half the way to the goal, so that
+    a robot ignoring a new goal fails even when both goals are within `tolerance` of each other.
 
     The mean, not the per-tick value: the base speed swings within every stride."""
     if not samples:
@@ -74,6 +80,8 @@ def judge(
         reason = f"mean vx {mean_vx:.3f} m/s is not within {tolerance} of the goal {goal_vx}"
     elif expect_checkpoint is not None and checkpoints != [expect_checkpoint]:
         reason = f"telemetry names checkpoints {checkpoints}, expected only {expect_checkpoint}"
+    elif changed_from is not None and abs(mean_vx - changed_from) < abs(goal_vx - changed_from) / 2:
+        reason = f"mean vx {mean_vx:.3f} m/s barely moved from {changed_from:.3f} toward {goal_vx}"
     return Verdict(
         len(samples),
         mean_vx,
@@ -136,6 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--settle", type=float, default=3.0, help="s ignored after the start")
     parser.add_argument("--window", type=float, default=5.0, help="s averaged")
     parser.add_argument("--expect-checkpoint", default=None, help="checkpoint id of every sample")
+    parser.add_argument("--changed-from", type=float, default=None, help="previous mean vx, m/s")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
 
@@ -143,7 +152,9 @@ def main(argv: list[str] | None = None) -> int:
         mode="client", connect=args.connect, config_file=args.zenoh_config
     )
     samples = watch(config, args.prefix, args.robot_id, args.settle, args.window)
-    verdict = judge(samples, args.goal_vx, args.tolerance, args.expect_checkpoint)
+    verdict = judge(
+        samples, args.goal_vx, args.tolerance, args.expect_checkpoint, args.changed_from
+    )
     print(json.dumps(asdict(verdict)))
     if not samples:
         return 2

@@ -74,6 +74,10 @@ def test_judge_velocity() -> None:
     assert not off.ok and "not within" in off.reason
     assert not judge(walking, 0.5, 0.1, expect_checkpoint="id2").ok
     assert not judge([*walking, Sample(0.5, "id1", True)], 0.5, 0.1).ok
+    # A new goal 0.2 m/s away, both within tolerance: the mean must still move half the way.
+    assert judge(walking, 0.4, 0.15, changed_from=0.2).ok
+    stuck = judge(walking, 0.7, 0.25, changed_from=0.5)
+    assert not stuck.ok and "barely moved" in stuck.reason
     empty = judge([], 0.5, 0.1)
     assert not empty.ok and math.isnan(empty.mean_vx)
 
