@@ -38,9 +38,9 @@ services:
       <<: *loopback-client
       DIFFUSELOCO_HTTP_HOST: 127.0.0.1
       DIFFUSELOCO_HTTP_PORT: ${DIFFUSELOCO_HTTP_PORT:-8000}
-    volumes: !override
+    volumes:
+      # Compose merges mounts by target: this replaces ./checkpoints and keeps every other mount.
       - ${DIFFUSELOCO_SMOKE_CHECKPOINTS:?set by scripts/compose_smoke.sh}:/checkpoints
-      - ./deploy/zenoh:/etc/diffuseloco/zenoh:ro
     healthcheck:
       test:
         - CMD
