@@ -250,10 +250,15 @@ class CheckpointRegistry:
             logger.info("imported %s as %s", source, name)
         return name
 
-    def activate(self, name: str, expect_id: str | None = None) -> CheckpointInfo:
+    def activate(
+        self, name: str, expect_id: str | None = None, *, must_persist: bool = True
+    ) -> CheckpointInfo:
         """Try `name` in a child process, validate it fully, persist it as active, then swap it
         in. With `expect_id`, refuse a file whose id differs. The old one keeps serving if
-        anything fails (CheckpointError, CheckpointNotFound, StorageError)."""
+        anything fails (CheckpointError, CheckpointNotFound, StorageError).
+
+        `must_persist=False` (start-up only) swaps in even when ACTIVE cannot be written: a
+        read-only checkpoint directory then still serves, and only changes are refused (503)."""
         path = self.path_of(name)
         with self._activate_lock:
             try:
@@ -269,7 +274,12 @@ class CheckpointRegistry:
             probe_checkpoint(data, self.probe_config)
             engine = InferenceEngine.from_bytes(data, self.engine_config, name=name)
             record = json.dumps({"name": name, "checkpoint_id": engine.checkpoint_id}).encode()
-            write_atomic(self.directory, ACTIVE_FILE, [record])
+            try:
+                write_atomic(self.directory, ACTIVE_FILE, [record])
+            except StorageError as exc:
+                if must_persist:
+                    raise
+                logger.warning("serving %s without recording it in %s: %s", name, ACTIVE_FILE, exc)
             model = ActiveModel(name, engine)
             with self._swap_lock:
                 old, self._active = self._active, model
@@ -304,7 +314,7 @@ class CheckpointRegistry:
         if persisted is not None:
             name, checkpoint_id = persisted
             try:
-                self.activate(name, expect_id=checkpoint_id)
+                self.activate(name, expect_id=checkpoint_id, must_persist=False)
                 return self._active
             except (CheckpointError, CheckpointNotFound, BadCheckpointName, StorageError) as exc:
                 logger.error("persisted checkpoint %r is not usable: %s", name, exc)
@@ -319,7 +329,7 @@ class CheckpointRegistry:
             raise CheckpointNotFound(
                 f"--checkpoint {fallback!r} is neither a file nor a name in {self.directory}"
             )
-        self.activate(name)
+        self.activate(name, must_persist=False)
         return self._active
 
 
