@@ -24,7 +24,7 @@ services:
     ports: !reset []
     command:
       - -c
-      - /etc/zenoh/${ZENOH_ROUTER_CONFIG:-router.json5}
+      - /etc/zenoh/${ZENOH_ROUTER_CONFIG:-generated/router-acl.json5}
       - --listen
       - tcp/127.0.0.1:${ZENOH_PORT:-7447}
     healthcheck:

@@ -29,8 +29,8 @@
 # reads it): the API token (a random one is made for this run when none is set), the checkpoint,
 # the robot id, the Zenoh prefix, ZENOH_ROUTER_CONFIG and DIFFUSELOCO_ZENOH_CONFIG (the containers'
 # /etc/diffuseloco/zenoh/X is the host's deploy/zenoh/X). The watcher joins the router with
-# DIFFUSELOCO_SMOKE_ZENOH_CONFIG (a host path) if set, else the same client file as the containers:
-# with access control on, point it at a client file whose user may subscribe to telemetry.
+# DIFFUSELOCO_SMOKE_ZENOH_CONFIG (a host path) if set, else as `observer` when access control is on
+# (compose's default: the script runs deploy/zenoh/make_acl.py), else with the robot's client file.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -204,7 +204,18 @@ ROBOT_ID=$(setting robot DIFFUSELOCO_ROBOT_ID)
 PREFIX=$(setting robot DIFFUSELOCO_ZENOH_PREFIX)
 CONNECT=$(setting robot DIFFUSELOCO_ZENOH_CONNECT)
 container_config=$(setting robot DIFFUSELOCO_ZENOH_CONFIG)
-WATCH_CONFIG="${DIFFUSELOCO_SMOKE_ZENOH_CONFIG:-${container_config:+deploy/zenoh/${container_config#/etc/diffuseloco/zenoh/}}}"
+# Access control is compose's default: one Zenoh user per service from make_acl.py (existing
+# passwords are kept), the client files owned by the containers' uid (they are 0600). The watcher
+# logs in as `observer`, the one user allowed to watch telemetry without being a robot or the server.
+if [ "${ZENOH_ROUTER_CONFIG:-generated/router-acl.json5}" = generated/router-acl.json5 ]; then
+    "$PY" deploy/zenoh/make_acl.py --robots "$ROBOT_ID" --chown "$(build_arg APP_UID):$(build_arg APP_GID)" \
+        >"$CACHE/logs/make_acl.log" 2>&1 || fail "make_acl.py failed: see $CACHE/logs/make_acl.log"
+    log "access control on: users server, observer and $ROBOT_ID (deploy/zenoh/generated/)"
+    default_watch=deploy/zenoh/generated/client-observer.json5
+else
+    default_watch=${container_config:+deploy/zenoh/${container_config#/etc/diffuseloco/zenoh/}}
+fi
+WATCH_CONFIG="${DIFFUSELOCO_SMOKE_ZENOH_CONFIG:-$default_watch}"
 BASE="http://127.0.0.1:$DIFFUSELOCO_HTTP_PORT"
 
 # A scratch checkpoint directory, owned by the containers' uid as deploy/README.md asks, so that
