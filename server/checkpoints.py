@@ -1,8 +1,9 @@
 """The checkpoint registry: one directory of `.onnx` files, one active engine.
 
 - `list()` reads each file's hash and metadata without building a session (cached by size/mtime).
-- `upload()` streams into a temp file in the same directory, fsyncs, then `os.replace`s it into
-  place, so a reader sees the whole file or none; any failure removes the temp file.
+- `upload()` streams into a temp file in the same directory, fsyncs, then links it into place
+  (`os.link` fails if the name exists, so of two uploads of one name only one wins), so a reader
+  sees the whole file or none; any failure removes the temp file.
 - `activate()` first tries the candidate in a child process under memory and time limits
   (`server.checkpoint_probe`: no external data, operator allow-list, latency budget), then builds
   and fully validates a new `InferenceEngine` from the same bytes *before* swapping the active

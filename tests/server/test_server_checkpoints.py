@@ -175,10 +175,11 @@ def test_read_only_directory_still_serves_at_start_up(
         raise OSError(errno.EACCES, os.strerror(errno.EACCES))
 
     monkeypatch.setattr("server.checkpoints.os.replace", denied)
+    monkeypatch.setattr("server.checkpoints.os.link", denied)
     registry = CheckpointRegistry(ckpt_dir, FAST)
     registry.restore("a.onnx")
     assert registry.active is not None and registry.active.name == "a.onnx"
-    assert registry.persisted_name() is None
+    assert registry.persisted() is None
     with pytest.raises(StorageError):
         registry.activate("b.onnx")  # a change that would not survive a restart is refused
     assert registry.active.name == "a.onnx"
