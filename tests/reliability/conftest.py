@@ -21,8 +21,6 @@ from protocol.session import ZenohConfig, open_session
 from tests.conftest import free_tcp_port
 from tests.reliability.support import Report
 
-pytest.importorskip("onnxruntime")
-
 TOKEN = "rel-token-7f3a9c2e51b84d06"  # distinctive, so a grep of logs and bodies finds any leak
 REPO = Path(__file__).resolve().parents[2]
 _REPORT = Report()
@@ -46,7 +44,8 @@ def report() -> Report:
 @pytest.fixture(scope="session")
 def tiny_checkpoints(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """Two real exported checkpoints (trainer's tiny config, h=8, n=4), different weights."""
-    export = pytest.importorskip("trainer.export")
+    from trainer import export  # required (the `train` extra is in `dev`): a broken import fails
+
     out = tmp_path_factory.mktemp("tiny")
     a = export.export_random_checkpoint(out / "a.onnx", config="tiny", seed=0)
     b = export.export_random_checkpoint(out / "b.onnx", config="tiny", seed=1)

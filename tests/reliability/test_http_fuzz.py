@@ -13,12 +13,11 @@ from typing import Any
 
 import httpx
 import pytest
+import schemathesis
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
 
 from tests.reliability.conftest import auth
-
-schemathesis = pytest.importorskip("schemathesis")
 
 EXAMPLES = 20  # per operation × mode × auth; ~600 requests in all
 STREAMING = {"/events"}  # never ends: exercised in test_auth.py with a bounded read

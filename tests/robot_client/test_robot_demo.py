@@ -6,10 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
-pytest.importorskip("onnxruntime")
-onnx_models = pytest.importorskip("tests.server.onnx_models")
+from tests.server import onnx_models
 
 REPO = Path(__file__).resolve().parents[2]
 

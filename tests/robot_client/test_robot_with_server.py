@@ -16,10 +16,7 @@ from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
 from robot_client.demo import _http
 from robot_client.loop import RobotClient
-
-pytest.importorskip("onnxruntime")
-pytest.importorskip("onnx")
-onnx_models = pytest.importorskip("tests.server.onnx_models")
+from tests.server import onnx_models
 
 
 @pytest.fixture

@@ -24,7 +24,8 @@ TOKEN = "test-token-0123456789"
 @pytest.fixture(scope="session")
 def tiny_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A real exported checkpoint (trainer's tiny config), built once per session."""
-    export = pytest.importorskip("trainer.export")
+    from trainer import export  # required (the `train` extra is in `dev`): a broken import fails
+
     return export.export_random_checkpoint(
         tmp_path_factory.mktemp("tiny") / "tiny.onnx", config="tiny"
     )

@@ -16,6 +16,7 @@ from typing import Any
 
 import httpx
 import pytest
+from playwright.sync_api import sync_playwright
 
 from server.runner import RunningServer
 from tests.server.conftest import TOKEN, auth, wait_until
@@ -46,7 +47,6 @@ COUNT_DARK_PIXELS = """c => {
 @pytest.fixture
 def offline_page(server: RunningServer) -> Iterator[tuple[Any, list[str], list[str]]]:
     """A page that may reach the server and nothing else; yields (page, refused URLs, errors)."""
-    sync_api = pytest.importorskip("playwright.sync_api")
     refused: list[str] = []
     errors: list[str] = []
 
@@ -57,7 +57,7 @@ def offline_page(server: RunningServer) -> Iterator[tuple[Any, list[str], list[s
             refused.append(route.request.url)
             route.abort()
 
-    with sync_api.sync_playwright() as pw:
+    with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
         try:
             page = browser.new_page(viewport={"width": 1280, "height": 1100})
