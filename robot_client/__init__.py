@@ -1,4 +1,4 @@
-"""The robot side: a simulated Go1 driven by the remote diffusion policy over Zenoh (DESIGN.md §4).
+"""The robot side: a simulated Go1 driven by the remote diffusion policy over Zenoh (docs/architecture.md §4).
 
     from robot_client import RobotClient, RobotClientConfig
     with RobotClient(RobotClientConfig(robot_id="go1", lockstep=True)) as client:

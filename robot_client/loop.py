@@ -1,4 +1,4 @@
-"""The robot loop (DESIGN.md §4): measure, ask for the next plan, apply this tick's action, step.
+"""The robot loop (docs/architecture.md §4): measure, ask for the next plan, apply this tick's action, step.
 
 At each tick t of an episode:
 

@@ -8,7 +8,7 @@ Usable on its own (no Zenoh, no HTTP), e.g. as an in-process policy for evaluati
     noise = NoiseSource(seed=0)
     plan = engine.infer_one(states, actions, goals, noise.draw("go1", seq, engine.noise_shape))  # (n, 12)
 
-Loading validates everything the server relies on (DESIGN.md §6): the JSON metadata against the
+Loading validates everything the server relies on (docs/architecture.md §6): the JSON metadata against the
 protocol's spaces, the graph's input/output names, ranks, fixed dims and dtypes against the
 metadata, and a smoke inference (finite output of the right shape). Any failure raises
 `CheckpointError`; an engine that exists is one that works.

@@ -1,7 +1,7 @@
 """Checkpoint metadata: read it from ONNX bytes without onnx/onnxruntime, and validate it.
 
 The JSON document lives in the model's `metadata_props` under `protocol.spaces.ONNX_METADATA_KEY`
-(DESIGN.md §6). `read_metadata_props` walks the top level of the ModelProto by hand (a few dozen
+(docs/architecture.md §6). `read_metadata_props` walks the top level of the ModelProto by hand (a few dozen
 lines of protobuf wire format), so listing a directory of checkpoints never builds a session.
 """
 

@@ -1,4 +1,4 @@
-"""Unitree Go1 facts, data only (DESIGN.md §3; Menagerie `unitree_go1`, BSD-3, and Unitree's URDF).
+"""Unitree Go1 facts, data only (docs/architecture.md §3; Menagerie `unitree_go1`, BSD-3, and Unitree's URDF).
 
 Imported `as consts`. Everything is in JOINT_NAMES order (FR, FL, RR, RL x hip, thigh, calf) and in SI
 units: metres, kilograms, radians, newton-metres.

@@ -1,4 +1,4 @@
-"""The I/O-token history a sequence policy conditions on (DESIGN.md §4).
+"""The I/O-token history a sequence policy conditions on (docs/architecture.md §4).
 
 Token k pairs the state s_k with the action a_{k-1} applied before s_k was measured, plus the goal g_k.
 At episode start the buffer is padded by repeating token 0 = (s_0, STAND_ACTION, g_0) (STAND_ACTION = the home pose); the trainer pads

@@ -5,7 +5,7 @@ Layout (diffusion_policy replay buffer): `data/state` (N, 30) s_t measured at ti
 `meta/episode_ends` (E,) exclusive cumulative ends; root attrs `stand_action` (a_{-1}),
 `goal_ranges`, `default_goal`, `pd_gains`, `fingerprint`, `expert_names`.
 
-Window for a target tick t of an episode (DESIGN.md section 4: the request sent right after
+Window for a target tick t of an episode (docs/architecture.md §4: the request sent right after
 measuring s_{t-1} carries tokens up to (s_{t-1}, a_{t-2}) and asks for a_t .. a_{t+n-1}):
 
 - I/O tokens k = t-h .. t-1 pair s_k with a_{k-1}; goals g_k for the same k;

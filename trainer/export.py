@@ -1,4 +1,4 @@
-"""Export a policy to one self-contained ONNX checkpoint (DESIGN.md section 6).
+"""Export a policy to one self-contained ONNX checkpoint (docs/architecture.md §6).
 
 Run:
     diffuseloco export runs/NAME --out checkpoints/NAME.onnx [--sampler ddpm|ddim --steps S]

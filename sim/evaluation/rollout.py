@@ -1,7 +1,7 @@
 """Run one closed-loop trial and record it.
 
 Experts act on the true state at tick t with no delay. A `SequencePolicy` runs with the paper's timing
-(DESIGN.md §4): at tick t, after measuring s_t, the robot applies a_t = the first action of the plan
+(docs/architecture.md §4): at tick t, after measuring s_t, the robot applies a_t = the first action of the plan
 requested at tick t−1, pushes token (s_t, a_{t−1}), and requests the plan a_{t+1}..a_{t+n} from the
 history ending at that token; only a plan's first action is ever applied (receding horizon). At tick 0
 there is no earlier request, so a bootstrap plan from the same padded history supplies a_0.

@@ -28,7 +28,7 @@ import zenoh
 from protocol import ErrorReply, InferenceReply, InferenceRequest, KeySpace, decode, encode
 from protocol.errors import ProtocolError
 
-CONTROL_PERIOD_S = 0.02  # 50 Hz (DESIGN.md §4)
+CONTROL_PERIOD_S = 0.02  # 50 Hz (docs/architecture.md §4)
 SLOW_FRACTION = 0.5  # an OK reply slower than this share of its deadline is kept in `slow`
 MAX_ERROR_MESSAGES = 10  # per stream and stats() call
 REPORT_ENV = "DIFFUSELOCO_RELIABILITY_REPORT"

@@ -7,7 +7,7 @@ its 20 ms deadline. Categories and counts go to the reliability report.
 
 Replays and out-of-order sequence numbers (documented behaviour): the server keeps no per-robot
 sequence state, because requests are self-contained and any replica may answer any of them
-(DESIGN.md §5). A replayed or out-of-order request is therefore answered like any other: one reply
+(docs/architecture.md §5). A replayed or out-of-order request is therefore answered like any other: one reply
 echoing *its* seq and tick, or DEADLINE_EXPIRED once its deadline has passed. Discarding replays
 is the robot's job: its plan buffer drops a second reply for a seq (DUPLICATE) and any plan older
 than the one in use (STALE), which the last test here shows on the same replies.

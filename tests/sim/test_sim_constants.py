@@ -1,4 +1,4 @@
-"""The Go1 numbers (DESIGN.md §3) are pinned in constants and in the MJCF."""
+"""The Go1 numbers (docs/architecture.md §3) are pinned in constants and in the MJCF."""
 
 from __future__ import annotations
 
