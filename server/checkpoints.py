@@ -20,7 +20,6 @@ import json
 import logging
 import os
 import re
-import shutil
 import tempfile
 import threading
 from collections.abc import Callable, Iterable
@@ -332,8 +331,3 @@ class CheckpointRegistry:
             )
         self.activate(name, must_persist=False)
         return self._active
-
-
-def disk_free_bytes(directory: Path) -> int:
-    """Free bytes on the checkpoint directory's file system (for /status)."""
-    return shutil.disk_usage(directory).free

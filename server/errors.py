@@ -1,7 +1,7 @@
 """The server's own error hierarchy. Protocol errors (`protocol.ProtocolError`) stay separate.
 
 Each error carries a short `reason` meant for an operator; the HTTP layer maps classes to status
-codes (see `server.api.errors`), so nothing here knows about HTTP.
+codes (`server.api.app`), so nothing here knows about HTTP.
 """
 
 from __future__ import annotations
@@ -15,10 +15,6 @@ class ServerError(Exception):
     def __init__(self, reason: str) -> None:
         super().__init__(reason)
         self.reason = reason
-
-
-class ConfigError(ServerError):
-    """A setting that cannot work (e.g. mutating routes without a token)."""
 
 
 class CheckpointError(ServerError):
@@ -53,7 +49,3 @@ class StorageError(ServerError):
         full = exc.errno in (errno.ENOSPC, errno.EDQUOT)
         kind = "disk full" if full else "storage unavailable"
         return cls(f"{what}: {kind} ({exc.strerror or exc})", full=full)
-
-
-class NoActiveModel(ServerError):
-    """An operation that needs an active checkpoint while none is loaded."""

@@ -15,7 +15,6 @@ meta/episode_dynamics (E, D)  float32  columns named by its attrs["fields"]
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,18 +31,6 @@ DATA_KEYS: dict[str, tuple[tuple[int, ...], str]] = {
     "base_ang_vel_true": ((3,), "float32"),
 }
 CHUNK_ROWS = 16384
-
-
-@dataclass
-class Episode:
-    """One recorded episode, arrays keyed like DATA_KEYS, all of length T."""
-
-    data: dict[str, np.ndarray]
-    expert_id: int
-    dynamics: np.ndarray  # (D,) float32
-
-    def __len__(self) -> int:
-        return len(self.data["state"])
 
 
 def _concat(parts: Sequence[np.ndarray], tail: tuple[int, ...], dtype: str) -> np.ndarray:

@@ -19,7 +19,6 @@ from server.errors import (
     CheckpointError,
     CheckpointExists,
     CheckpointNotFound,
-    NoActiveModel,
     ServerError,
     StorageError,
     UploadTooLarge,
@@ -29,7 +28,6 @@ _STATUS: tuple[tuple[type[ServerError], int], ...] = (
     (BadCheckpointName, status.HTTP_400_BAD_REQUEST),
     (CheckpointNotFound, status.HTTP_404_NOT_FOUND),
     (CheckpointExists, status.HTTP_409_CONFLICT),
-    (NoActiveModel, status.HTTP_409_CONFLICT),
     (UploadTooLarge, status.HTTP_413_CONTENT_TOO_LARGE),
     (CheckpointError, status.HTTP_422_UNPROCESSABLE_CONTENT),
 )
