@@ -17,6 +17,7 @@ import msgpack
 import numpy as np
 
 from protocol.errors import ErrorCode, ProtocolError
+from protocol.go1 import GOAL_SANITY_LIMITS
 from protocol.keys import validate_id
 from protocol.messages import (
     MESSAGE_TYPES,
@@ -29,7 +30,7 @@ from protocol.messages import (
     RobotState,
     Telemetry,
 )
-from protocol.spaces import ACTION_DIM, GAIT_LABELS, GOAL_DIM, NUM_JOINTS, STATE_DIM
+from protocol.spaces import ACTION_DIM, GAIT_LABELS, GOAL_DIM, GOAL_FIELDS, NUM_JOINTS, STATE_DIM
 from protocol.version import PROTOCOL_VERSION
 
 MAX_PAYLOAD_BYTES = 64 * 1024  # a request with h=8 is ~1.5 KB; this leaves room for h up to 64
@@ -131,9 +132,8 @@ _SCHEMAS: dict[type, dict[str, Any]] = {
     },
     Goal: {
         "robot_id": _Id(),
-        "vx": _Float(-10.0, 10.0),
-        "yaw_rate": _Float(-10.0, 10.0),
-        "height": _Float(0.0, 1.0),
+        # the wire's hard goal limits, one per goal field (a checkpoint's own ranges are narrower)
+        **{name: _Float(*GOAL_SANITY_LIMITS[name]) for name in GOAL_FIELDS},
         "seq": _Int(),
         "issued_at": _TIME,
     },

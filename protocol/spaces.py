@@ -45,14 +45,6 @@ def is_stop_goal(goal):
     return (g[..., 0] == 0.0) & (g[..., 1] == 0.0)
 
 
-# Hard sanity limits on any goal on the wire; a checkpoint's own (narrower) goal ranges live in its
-# metadata and are enforced by the control surface.
-GOAL_SANITY_LIMITS: dict[str, tuple[float, float]] = {
-    "vx": (-3.0, 3.0),
-    "yaw_rate": (-3.0, 3.0),
-    "height": (0.10, 0.50),
-}
-
 # Paper defaults (hyperparameter table): history h, predicted actions n, DDPM steps K.
 DEFAULT_HISTORY = 8
 DEFAULT_HORIZON = 4
@@ -73,22 +65,4 @@ ONNX_INPUTS: tuple[str, ...] = ("state_history", "action_history", "goal_history
 ONNX_OUTPUTS: tuple[str, ...] = ("actions",)
 # Key in the ONNX model's metadata_props holding the checkpoint's JSON metadata.
 ONNX_METADATA_KEY = "diffuseloco"
-# Required keys of that JSON metadata.
-CHECKPOINT_METADATA_KEYS: tuple[str, ...] = (
-    "format_version",
-    "protocol_version",
-    "state_dim",
-    "action_dim",
-    "goal_dim",
-    "history",  # h
-    "horizon",  # n
-    "sampler",  # "ddpm" | "ddim" | "none"
-    "sampling_steps",  # S, the noise input's second axis
-    "train_steps",  # K of the training schedule
-    "goal_ranges",  # {"vx": [lo, hi], "yaw_rate": [lo, hi], "height": [lo, hi]}
-    "action_mode",  # "absolute"
-    "pd_gains",  # {"kp": float, "kd": float}
-    "default_goal",  # {"vx":..., "yaw_rate":..., "height":...} a stand-in-place goal
-    "train_config",
-    "dataset_fingerprint",
-)
+# That JSON document's keys and checks: protocol.checkpoint_metadata.CheckpointMetadata.

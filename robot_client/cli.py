@@ -20,6 +20,7 @@ import sys
 import threading
 from typing import Any
 
+from protocol import go1
 from protocol.session import add_zenoh_arguments, zenoh_config_from_args
 
 
@@ -195,7 +196,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--default-height",
         type=float,
-        default=float(_env("DEFAULT_HEIGHT", "0.27")),
+        default=float(_env("DEFAULT_HEIGHT", str(go1.HOME_TRUNK_HEIGHT))),
         help="base height (m) of the stand-in-place goal used until a goal arrives",
     )
     p.add_argument("--reply-timeout", type=float, default=5.0, help="s, lockstep wait per reply")

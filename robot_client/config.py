@@ -5,13 +5,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from protocol import go1
 from protocol.keys import DEFAULT_PREFIX, validate_id
 from protocol.session import ZenohConfig
-from protocol.spaces import CONTROL_DT, DEFAULT_HISTORY, GOAL_DIM
+from protocol.spaces import CONTROL_DT, DEFAULT_HISTORY, GOAL_DIM, GOAL_FIELDS
 from robot_client.modes import SafetyConfig
 
 # Stand-in-place goal used until the first goal arrives: vx m/s, yaw rate rad/s, height m.
-DEFAULT_GOAL: tuple[float, float, float] = (0.0, 0.0, 0.27)
+DEFAULT_GOAL: tuple[float, float, float] = tuple(go1.DEFAULT_GOAL[f] for f in GOAL_FIELDS)
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from protocol import go1
+
 logger = logging.getLogger(__name__)
 
 DEFAULT_CHECKPOINT = Path("checkpoints") / "go1_walk.onnx"
@@ -178,7 +180,7 @@ def _first_goal(metadata: dict[str, Any], vx: float) -> dict[str, float]:
     return {
         "vx": float(min(max(vx, lo), hi)),
         "yaw_rate": 0.0,
-        "height": float(default.get("height", 0.27)),
+        "height": float(default.get("height", go1.HOME_TRUNK_HEIGHT)),
     }
 
 
@@ -219,7 +221,7 @@ def run_demo(config: DemoConfig) -> int:
                 robot_id=config.robot_id,
                 zenoh=ZenohConfig(mode="peer", connect=(endpoint,)),
                 history=int(metadata.get("history", 8)),
-                default_goal=(0.0, 0.0, float(default.get("height", 0.27))),
+                default_goal=(0.0, 0.0, float(default.get("height", go1.HOME_TRUNK_HEIGHT))),
                 realtime_factor=config.realtime_factor,
                 seed=config.seed,
                 keep_records=False,

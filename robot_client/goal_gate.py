@@ -19,8 +19,9 @@ import math
 import threading
 from dataclasses import replace
 
+from protocol.go1 import GOAL_SANITY_LIMITS
 from protocol.messages import Goal
-from protocol.spaces import GOAL_FIELDS, GOAL_SANITY_LIMITS
+from protocol.spaces import GOAL_FIELDS
 
 logger = logging.getLogger(__name__)
 

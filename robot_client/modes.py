@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol import go1
 from protocol.messages import RobotMode
 from protocol.spaces import NUM_JOINTS
 from robot_client.plan_buffer import Lookup
@@ -154,10 +155,8 @@ class ModeMachine:
 
 
 def joint_limits() -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) joint ranges (12,) from the robot constants."""
-    from sim import constants as consts
-
-    ranges = np.asarray(consts.JOINT_RANGES, dtype=np.float64)  # (12, 2)
+    """(low, high) joint ranges (12,) from the robot's facts (protocol.go1)."""
+    ranges = np.asarray(go1.JOINT_RANGES, dtype=np.float64)  # (12, 2)
     if ranges.shape != (NUM_JOINTS, 2):
         raise ValueError(f"joint ranges must be ({NUM_JOINTS}, 2). Got {ranges.shape}.")
     return ranges[:, 0], ranges[:, 1]

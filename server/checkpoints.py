@@ -187,7 +187,7 @@ class CheckpointRegistry:
             return cached[1], cached[2]
         data = path.read_bytes()
         try:
-            metadata: dict[str, Any] = parse_metadata(read_metadata_props(data))
+            metadata: dict[str, Any] = parse_metadata(read_metadata_props(data)).to_dict()
         except CheckpointError as exc:
             metadata = {"invalid": exc.reason}
         info = (key, checkpoint_id_of(data), metadata)

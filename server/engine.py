@@ -28,8 +28,9 @@ import numpy as np
 import onnxruntime as ort
 
 from protocol import spaces
+from protocol.checkpoint_metadata import CheckpointMetadata
 from server.errors import CheckpointError
-from server.metadata import goal_ranges, parse_metadata
+from server.metadata import parse_metadata
 
 logger = logging.getLogger(__name__)
 
@@ -148,20 +149,21 @@ class InferenceEngine:
     def __init__(
         self,
         session: ort.InferenceSession,
-        metadata: dict[str, Any],
+        metadata: CheckpointMetadata,
         checkpoint_id: str,
         name: str = "",
     ) -> None:
         self.session = session
-        self.metadata = metadata
+        self.checkpoint_metadata = metadata
+        self.metadata: dict[str, Any] = metadata.to_dict()  # the document, as status shows it
         self.checkpoint_id = checkpoint_id
         self.name = name
-        self.history: int = metadata["history"]  # h
-        self.horizon: int = metadata["horizon"]  # n
-        self.sampling_steps: int = metadata["sampling_steps"]  # S
-        self.goal_ranges = goal_ranges(metadata)
+        self.history: int = metadata.history  # h
+        self.horizon: int = metadata.horizon  # n
+        self.sampling_steps: int = metadata.sampling_steps  # S
+        self.goal_ranges = dict(metadata.goal_ranges)
         self.default_goal = np.array(
-            [metadata["default_goal"][k] for k in spaces.GOAL_FIELDS], dtype=np.float32
+            [metadata.default_goal[k] for k in spaces.GOAL_FIELDS], dtype=np.float32
         )
         self.fixed_batch: int | None = None  # set by _check_signature when the graph pins B
         self.providers: list[str] = list(session.get_providers())
@@ -198,7 +200,7 @@ class InferenceEngine:
             engine.history,
             engine.horizon,
             engine.sampling_steps,
-            metadata["sampler"],
+            metadata.sampler,
             engine.providers,
             (time.perf_counter() - started) * 1e3,
         )

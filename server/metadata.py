@@ -1,5 +1,9 @@
 """Checkpoint metadata: read it from ONNX bytes without onnx/onnxruntime, and validate it.
 
+The document's keys and checks are `protocol.checkpoint_metadata.CheckpointMetadata`'s (the same type
+the exporter writes); this module only finds the JSON in the model and turns its errors into
+CheckpointError.
+
 The JSON document lives in the model's `metadata_props` under `protocol.spaces.ONNX_METADATA_KEY`
 (docs/architecture.md §6). `read_metadata_props` walks the top level of the ModelProto by hand (a few dozen
 lines of protobuf wire format), so listing a directory of checkpoints never builds a session.
@@ -7,16 +11,10 @@ lines of protobuf wire format), so listing a directory of checkpoints never buil
 
 from __future__ import annotations
 
-import json
-import math
-from typing import Any
-
 from protocol import spaces
-from protocol.codec import MAX_HISTORY
-from protocol.version import PROTOCOL_VERSION
+from protocol.checkpoint_metadata import CheckpointMetadata, CheckpointMetadataError
 from server.errors import CheckpointError
 
-SAMPLERS = ("ddpm", "ddim", "none")
 _METADATA_PROPS_FIELD = 14  # ModelProto.metadata_props (repeated StringStringEntryProto)
 
 
@@ -73,100 +71,14 @@ def read_metadata_props(data: bytes) -> dict[str, str]:
     return props
 
 
-def parse_metadata(props: dict[str, str]) -> dict[str, Any]:
-    """The checkpoint's JSON metadata, validated. Raises CheckpointError naming the bad key."""
+def parse_metadata(props: dict[str, str]) -> CheckpointMetadata:
+    """The checkpoint's metadata, validated by its one type. Raises CheckpointError naming the bad key."""
     raw = props.get(spaces.ONNX_METADATA_KEY)
     if raw is None:
         raise CheckpointError(
             f"no `{spaces.ONNX_METADATA_KEY}` entry in the model's metadata_props"
         )
     try:
-        meta = json.loads(raw)
-    except ValueError as exc:
-        raise CheckpointError(f"metadata is not valid JSON: {exc}") from exc
-    if not isinstance(meta, dict):
-        raise CheckpointError("metadata must be a JSON object")
-    validate_metadata(meta)
-    return meta
-
-
-def _int(meta: dict[str, Any], key: str, lo: int, hi: int) -> int:
-    value = meta[key]
-    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
-        raise CheckpointError(
-            f"metadata `{key}` must be an integer in [{lo}, {hi}]. Got {value!r:.40}."
-        )
-    return value
-
-
-def _goal_ranges(meta: dict[str, Any]) -> dict[str, tuple[float, float]]:
-    ranges = meta["goal_ranges"]
-    if not isinstance(ranges, dict) or set(ranges) != set(spaces.GOAL_FIELDS):
-        raise CheckpointError(
-            f"metadata `goal_ranges` must have exactly {list(spaces.GOAL_FIELDS)}. Got {ranges!r:.80}."
-        )
-    out: dict[str, tuple[float, float]] = {}
-    for name in spaces.GOAL_FIELDS:
-        pair = ranges[name]
-        ok = (
-            isinstance(pair, list | tuple)
-            and len(pair) == 2
-            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in pair)
-            and all(math.isfinite(v) for v in pair)
-        )
-        if not ok or not pair[0] <= pair[1]:
-            raise CheckpointError(
-                f"metadata `goal_ranges.{name}` must be [lo, hi]. Got {pair!r:.40}."
-            )
-        sane_lo, sane_hi = spaces.GOAL_SANITY_LIMITS[name]
-        if pair[0] < sane_lo or pair[1] > sane_hi:
-            raise CheckpointError(
-                f"metadata `goal_ranges.{name}` {list(pair)} exceeds the protocol limits "
-                f"[{sane_lo}, {sane_hi}]."
-            )
-        out[name] = (float(pair[0]), float(pair[1]))
-    return out
-
-
-def validate_metadata(meta: dict[str, Any]) -> None:
-    """Check every key the server relies on against the protocol's spaces."""
-    missing = [k for k in spaces.CHECKPOINT_METADATA_KEYS if k not in meta]
-    if missing:
-        raise CheckpointError(f"metadata is missing keys {missing}")
-    if meta["protocol_version"] != PROTOCOL_VERSION:
-        raise CheckpointError(
-            f"metadata `protocol_version` must be {PROTOCOL_VERSION}. Got {meta['protocol_version']!r:.20}."
-        )
-    for key, want in (
-        ("state_dim", spaces.STATE_DIM),
-        ("action_dim", spaces.ACTION_DIM),
-        ("goal_dim", spaces.GOAL_DIM),
-    ):
-        if meta[key] != want:
-            raise CheckpointError(f"metadata `{key}` must be {want}. Got {meta[key]!r:.20}.")
-    _int(meta, "history", 1, MAX_HISTORY)
-    _int(meta, "horizon", 1, MAX_HISTORY)
-    _int(meta, "sampling_steps", 1, 10_000)
-    if meta["sampler"] not in SAMPLERS:
-        raise CheckpointError(
-            f"metadata `sampler` must be one of {list(SAMPLERS)}. Got {meta['sampler']!r:.40}."
-        )
-    if meta["action_mode"] != spaces.ACTION_MODE:
-        raise CheckpointError(
-            f"metadata `action_mode` must be {spaces.ACTION_MODE!r}. Got {meta['action_mode']!r:.40}."
-        )
-    ranges = _goal_ranges(meta)
-    default = meta["default_goal"]
-    if not isinstance(default, dict) or set(default) != set(spaces.GOAL_FIELDS):
-        raise CheckpointError(f"metadata `default_goal` must have {list(spaces.GOAL_FIELDS)}.")
-    for name, (lo, hi) in ranges.items():
-        value = default[name]
-        if not isinstance(value, int | float) or isinstance(value, bool) or not lo <= value <= hi:
-            raise CheckpointError(
-                f"metadata `default_goal.{name}` must lie in goal_ranges [{lo}, {hi}]. Got {value!r:.20}."
-            )
-
-
-def goal_ranges(meta: dict[str, Any]) -> dict[str, tuple[float, float]]:
-    """The validated goal ranges of a metadata document."""
-    return _goal_ranges(meta)
+        return CheckpointMetadata.from_json(raw)
+    except CheckpointMetadataError as exc:
+        raise CheckpointError(str(exc)) from exc

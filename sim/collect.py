@@ -24,14 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
+from protocol import go1
 from protocol.spaces import CONTROL_DT, GOAL_FIELDS, STATE_LAYOUT
 from sim import constants as consts
 from sim.dataset import DATA_KEYS, write_dataset
 from sim.randomization import Dynamics, DynamicsRanges, sample_dynamics
 
 logger = logging.getLogger(__name__)
-
-DEFAULT_GOAL = {"vx": 0.0, "yaw_rate": 0.0, "height": 0.27}
 
 
 @dataclass(frozen=True)
@@ -104,7 +103,7 @@ def _sample_goal(rng: np.random.Generator, cfg: CollectConfig, goal_range) -> np
     yaw = 0.0 if rng.random() < cfg.zero_yaw_probability else rng.uniform(*goal_range.yaw_rate)
     lo, hi = goal_range.height
     height = (
-        DEFAULT_GOAL["height"]
+        go1.DEFAULT_GOAL["height"]
         if rng.random() < cfg.default_height_probability
         else rng.uniform(lo, hi)
     )
@@ -134,7 +133,7 @@ def run_episode(
                 expert.reset(env.truth())
             stopped = not stopped and rng.random() < cfg.stop_probability
             if stopped:
-                goal = np.array([0.0, 0.0, DEFAULT_GOAL["height"]])
+                goal = np.array([0.0, 0.0, go1.DEFAULT_GOAL["height"]])
                 next_goal += round(rng.uniform(*cfg.stop_time) / CONTROL_DT)
             else:
                 goal = _sample_goal(rng, cfg, expert.goal_range)
@@ -277,10 +276,10 @@ def _merge(cfg: CollectConfig, counts: list[int], goal_ranges) -> dict:
         "goal_fields": list(GOAL_FIELDS),
         "action_mode": "absolute",
         "stand_action": [float(x) for x in consts.HOME_POSE],
-        "pd_gains": {"kp": consts.KP_NOMINAL, "kd": consts.KD_NOMINAL},
+        "pd_gains": dict(go1.NOMINAL_PD_GAINS),
         "goal_ranges": union.as_dict(),
         "expert_goal_ranges": {n: goal_ranges[n].as_dict() for n in cfg.experts},
-        "default_goal": DEFAULT_GOAL,
+        "default_goal": dict(go1.DEFAULT_GOAL),
         "fingerprint": cfg.fingerprint(),
         # Experts may change inside an episode (after a stop): meta/episode_expert is the first.
         "switch_at_stops": bool(cfg.switch_at_stops and cfg.stop_probability > 0),

@@ -1,4 +1,4 @@
-"""Unitree Go1 facts, data only (docs/architecture.md §3; Menagerie `unitree_go1`, BSD-3, and Unitree's URDF).
+"""Unitree Go1 simulator facts, data only (docs/architecture.md §3; Menagerie `unitree_go1`, BSD-3, and Unitree's URDF).
 
 Imported `as consts`. Everything is in JOINT_NAMES order (FR, FL, RR, RL x hip, thigh, calf) and in SI
 units: metres, kilograms, radians, newton-metres.
@@ -8,9 +8,44 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from protocol.go1 import (
+    HOME_LEG_POSE,
+    HOME_POSE,
+    HOME_TRUNK_HEIGHT,
+    JOINT_RANGE_CALF,
+    JOINT_RANGE_HIP,
+    JOINT_RANGE_THIGH,
+    JOINT_RANGES,
+    KD_NOMINAL,
+    KP_NOMINAL,
+    TORQUE_LIMIT_CALF,
+    TORQUE_LIMIT_HIP,
+    TORQUE_LIMIT_THIGH,
+    TORQUE_LIMITS,
+)
 from protocol.spaces import JOINT_NAMES, JOINTS_PER_LEG, LEGS, NUM_JOINTS
 
-__all__ = ["JOINT_NAMES", "JOINTS_PER_LEG", "LEGS", "NUM_JOINTS"]
+# The robot's pose, limits and gains live in protocol.go1 (shared with the trainer, server and
+# robot); re-exported so the simulator reads every Go1 fact from `consts`.
+__all__ = [
+    "HOME_LEG_POSE",
+    "HOME_POSE",
+    "HOME_TRUNK_HEIGHT",
+    "JOINT_NAMES",
+    "JOINT_RANGES",
+    "JOINT_RANGE_CALF",
+    "JOINT_RANGE_HIP",
+    "JOINT_RANGE_THIGH",
+    "JOINTS_PER_LEG",
+    "KD_NOMINAL",
+    "KP_NOMINAL",
+    "LEGS",
+    "NUM_JOINTS",
+    "TORQUE_LIMITS",
+    "TORQUE_LIMIT_CALF",
+    "TORQUE_LIMIT_HIP",
+    "TORQUE_LIMIT_THIGH",
+]
 
 MODEL_XML: Path = Path(__file__).parent / "assets" / "go1.xml"
 
@@ -25,29 +60,6 @@ FOOT_GEOMS: tuple[str, ...] = tuple(f"{leg}_foot" for leg in LEGS)
 # Bodies whose touching the floor counts as a fall.
 FALL_BODIES: tuple[str, ...] = (TRUNK_BODY,) + tuple(
     f"{leg}_{part}" for leg in LEGS for part in ("hip", "thigh")
-)
-
-# Default (home) pose per leg: hip, thigh, calf (rad); trunk height of the home keyframe (m).
-HOME_LEG_POSE: tuple[float, float, float] = (0.0, 0.9, -1.8)
-HOME_POSE: tuple[float, ...] = HOME_LEG_POSE * len(LEGS)
-HOME_TRUNK_HEIGHT = 0.27
-
-# Joint ranges per leg joint (rad).
-JOINT_RANGE_HIP: tuple[float, float] = (-0.863, 0.863)  # abduction
-JOINT_RANGE_THIGH: tuple[float, float] = (-0.686, 4.501)
-JOINT_RANGE_CALF: tuple[float, float] = (-2.818, -0.888)
-JOINT_RANGES: tuple[tuple[float, float], ...] = (
-    JOINT_RANGE_HIP,
-    JOINT_RANGE_THIGH,
-    JOINT_RANGE_CALF,
-) * len(LEGS)
-
-# Torque limits (N·m).
-TORQUE_LIMIT_HIP = 23.7
-TORQUE_LIMIT_THIGH = 23.7
-TORQUE_LIMIT_CALF = 35.55
-TORQUE_LIMITS: tuple[float, ...] = (TORQUE_LIMIT_HIP, TORQUE_LIMIT_THIGH, TORQUE_LIMIT_CALF) * len(
-    LEGS
 )
 
 # Kinematics (m). Hip joint positions in the trunk frame, per leg (x, y).
@@ -71,9 +83,5 @@ HIP_MASS = 0.68
 THIGH_MASS = 1.009
 CALF_MASS = 0.195862
 TOTAL_MASS = TRUNK_MASS + len(LEGS) * (HIP_MASS + THIGH_MASS + CALF_MASS)
-
-# Nominal joint PD gains shared by every gait (per-episode randomization scales them ±20 %).
-KP_NOMINAL = 60.0  # N·m/rad
-KD_NOMINAL = 1.5  # N·m·s/rad
 
 GRAVITY = 9.81  # m/s²

@@ -18,6 +18,7 @@ writes external weights, FACTS.md). Networks the fused builder does not cover ex
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import io
 import json
@@ -29,14 +30,14 @@ from typing import Any
 import torch
 from torch import nn
 
-from protocol.spaces import (
-    ACTION_MODE,
-    CHECKPOINT_METADATA_KEYS,
-    GOAL_FIELDS,
-    ONNX_INPUTS,
-    ONNX_METADATA_KEY,
-    ONNX_OUTPUTS,
+from protocol import go1
+from protocol.checkpoint_metadata import (
+    FORMAT_VERSION,
+    INFERENCE_GRAPHS,
+    WEIGHT_FORMS,
+    CheckpointMetadata,
 )
+from protocol.spaces import ACTION_MODE, GOAL_FIELDS, ONNX_INPUTS, ONNX_METADATA_KEY, ONNX_OUTPUTS
 from protocol.version import PROTOCOL_VERSION
 from trainer.config import ExperimentConfig, get_config
 from trainer.policy import DiffusionPolicy
@@ -44,25 +45,12 @@ from trainer.rundir import atomic_write_bytes, load_run
 
 logger = logging.getLogger(__name__)
 
-FORMAT_VERSION = 1
 OPSET = 17
-GRAPH_FORMS: tuple[str, ...] = ("fused", "traced")
+GRAPH_FORMS: tuple[str, ...] = INFERENCE_GRAPHS
 FUSED_PARITY_ATOL = 1e-4  # the fused graph must match `policy.sample` this closely (raw units)
-WEIGHT_FORMS: tuple[str, ...] = ("fp32", "int8")
 # 8-bit weights change the actions (the closed-loop suite decides whether that is acceptable);
 # beyond this the quantization itself is broken (rad, raw units).
 INT8_PARITY_ATOL = 0.25
-
-# Used when a run's dataset carried no such attribute, and for random test checkpoints.
-DEFAULT_GOAL_RANGES: dict[str, list[float]] = {
-    "vx": [0.0, 0.8],
-    "yaw_rate": [-0.5, 0.5],
-    "height": [0.22, 0.30],
-}
-DEFAULT_GOAL: dict[str, float] = {"vx": 0.0, "yaw_rate": 0.0, "height": 0.26}
-DEFAULT_PD_GAINS: dict[str, float] = {"kp": 40.0, "kd": 1.0}
-# Go1 home pose per leg (hip, thigh, calf), FR, FL, RR, RL.
-HOME_POSE: tuple[float, ...] = (0.0, 0.9, -1.8) * 4
 
 
 class ExportGraph(nn.Module):
@@ -121,36 +109,34 @@ def build_metadata(
     sampler: str,
     steps: int,
     name: str,
-) -> dict[str, Any]:
+) -> CheckpointMetadata:
+    """The checkpoint's metadata; raises CheckpointMetadataError for one the server would refuse."""
     mc = policy.config
-    meta = {
-        "format_version": FORMAT_VERSION,
-        "protocol_version": PROTOCOL_VERSION,
-        "state_dim": mc.state_dim,
-        "action_dim": mc.action_dim,
-        "goal_dim": mc.goal_dim,
-        "history": mc.history,
-        "horizon": mc.horizon,
-        "sampler": sampler,
-        "sampling_steps": steps,
-        "train_steps": mc.train_steps,
-        "goal_ranges": dataset_info.get("goal_ranges") or DEFAULT_GOAL_RANGES,
-        "action_mode": ACTION_MODE,
-        "pd_gains": dataset_info.get("pd_gains") or DEFAULT_PD_GAINS,
-        "default_goal": dataset_info.get("default_goal") or DEFAULT_GOAL,
-        "train_config": config.to_dict(),
-        "dataset_fingerprint": dataset_info.get("fingerprint") or "none",
+    return CheckpointMetadata(
+        format_version=FORMAT_VERSION,
+        protocol_version=PROTOCOL_VERSION,
+        state_dim=mc.state_dim,
+        action_dim=mc.action_dim,
+        goal_dim=mc.goal_dim,
+        history=mc.history,
+        horizon=mc.horizon,
+        sampler=sampler,
+        sampling_steps=steps,
+        train_steps=mc.train_steps,
+        # the go1 defaults stand in where a run's dataset carried no such attribute (random checkpoints)
+        goal_ranges=dataset_info.get("goal_ranges") or go1.FALLBACK_GOAL_RANGES,
+        action_mode=ACTION_MODE,
+        pd_gains=dataset_info.get("pd_gains") or go1.NOMINAL_PD_GAINS,
+        default_goal=dataset_info.get("default_goal") or go1.DEFAULT_GOAL,
+        train_config=config.to_dict(),
+        dataset_fingerprint=dataset_info.get("fingerprint") or "none",
         # the experts whose gaits the model saw (the control page lists them)
-        "trained_gaits": list(config.train.experts or dataset_info.get("expert_names") or []),
-        "stand_action": dataset_info.get("stand_action") or list(HOME_POSE),
-        "name": name,
-        "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "goal_fields": list(GOAL_FIELDS),
-    }
-    missing = [k for k in CHECKPOINT_METADATA_KEYS if k not in meta]
-    if missing:
-        raise RuntimeError(f"metadata is missing {missing}")
-    return meta
+        trained_gaits=tuple(config.train.experts or dataset_info.get("expert_names") or ()),
+        stand_action=tuple(dataset_info.get("stand_action") or go1.HOME_POSE),
+        name=name,
+        created=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        goal_fields=GOAL_FIELDS,
+    )
 
 
 def _parity_feeds(policy: DiffusionPolicy, steps: int, batch: int, seed: int) -> dict:
@@ -261,7 +247,9 @@ def export_policy(
         graph = "traced"
     if weights != "fp32" and graph != "fused":
         raise ValueError(f"{weights} weights need the fused graph; this export is {graph!r}")
-    extra: dict[str, Any] = {"inference_graph": graph, "weights": weights}
+    # Built (and validated) before the graph, so metadata the server would refuse fails fast.
+    meta = build_metadata(policy, config, dataset_info or {}, sampler, steps, name or out_path.stem)
+    graph_facts: dict[str, Any] = {"inference_graph": graph, "weights": weights}
     if graph == "fused":
         model = onnx_optimize.build_fused_model(policy, sampler, steps, opset=OPSET)
         diff = check_parity(model.SerializeToString(), policy, sampler, steps)
@@ -269,7 +257,7 @@ def export_policy(
             raise RuntimeError(
                 f"fused graph differs from policy.sample by {diff:.2e} > {FUSED_PARITY_ATOL}"
             )
-        extra["fused_parity_max_abs"] = diff
+        graph_facts["fused_parity_max_abs"] = diff
         if weights == "int8":
             from trainer.onnx_quantize import quantize_weights
 
@@ -279,13 +267,12 @@ def export_policy(
                 raise RuntimeError(
                     f"int8 graph differs from policy.sample by {diff:.3f} > {INT8_PARITY_ATOL}"
                 )
-            extra["weights_parity_max_abs"] = diff
+            graph_facts["weights_parity_max_abs"] = diff
     else:
         model = _traced_model(policy, sampler, steps)
-    meta = build_metadata(policy, config, dataset_info or {}, sampler, steps, name or out_path.stem)
-    meta.update(extra)
+    meta = dataclasses.replace(meta, **graph_facts)  # validated again
     entry = model.metadata_props.add()
-    entry.key, entry.value = ONNX_METADATA_KEY, json.dumps(meta, sort_keys=True)
+    entry.key, entry.value = ONNX_METADATA_KEY, meta.to_json()
     model.producer_name = "diffuseloco.trainer"
     onnx.checker.check_model(model)
     atomic_write_bytes(out_path, model.SerializeToString())
@@ -330,7 +317,7 @@ def random_policy(config: str | ExperimentConfig = "tiny", seed: int = 0) -> Dif
     torch.manual_seed(seed)
     policy = DiffusionPolicy(cfg.model).eval()
     n = policy.normalizer
-    home = torch.tensor(HOME_POSE)
+    home = torch.tensor(go1.HOME_POSE)
     n.action.set_range(home - 0.6, home + 0.6)
     spread = torch.cat(
         [torch.full((12,), 0.6), torch.full((12,), 10.0), torch.ones(3), torch.full((3,), 3.0)]
@@ -338,8 +325,8 @@ def random_policy(config: str | ExperimentConfig = "tiny", seed: int = 0) -> Dif
     center = torch.cat([home, torch.zeros(18)])  # joint pos, joint vel, gravity, angular vel
     n.state.set_range(center - spread, center + spread)
     n.goal.set_range(
-        [DEFAULT_GOAL_RANGES[f][0] for f in GOAL_FIELDS],
-        [DEFAULT_GOAL_RANGES[f][1] for f in GOAL_FIELDS],
+        [go1.FALLBACK_GOAL_RANGES[f][0] for f in GOAL_FIELDS],
+        [go1.FALLBACK_GOAL_RANGES[f][1] for f in GOAL_FIELDS],
     )
     return policy
 
@@ -357,7 +344,7 @@ def export_random_checkpoint(
     """Write a valid, untrained .onnx checkpoint (for server/robot tests; ~1 s for `tiny`)."""
     cfg = get_config(config)
     policy = random_policy(cfg, seed)
-    info = {"fingerprint": f"random:{config}:{seed}", "stand_action": list(HOME_POSE)}
+    info = {"fingerprint": f"random:{config}:{seed}", "stand_action": list(go1.HOME_POSE)}
     return export_policy(
         policy,
         path,

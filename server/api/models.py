@@ -6,6 +6,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from protocol.go1 import HOME_TRUNK_HEIGHT
 from protocol.messages import CheckpointInfo
 
 
@@ -22,7 +23,8 @@ class GoalIn(BaseModel):
     """A commanded goal; each value must lie in the active checkpoint's `goal_ranges`."""
 
     model_config = ConfigDict(
-        extra="forbid", json_schema_extra={"example": {"vx": 0.5, "yaw_rate": 0.0, "height": 0.27}}
+        extra="forbid",
+        json_schema_extra={"example": {"vx": 0.5, "yaw_rate": 0.0, "height": HOME_TRUNK_HEIGHT}},
     )
     vx: float = Field(allow_inf_nan=False, description="forward velocity, m/s")
     yaw_rate: float = Field(allow_inf_nan=False, description="rad/s")

@@ -6,9 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol import go1
 from sim.randomization import Dynamics, DynamicsRanges, sample_dynamics
 
-DEFAULT_HEIGHT = 0.27  # m
+DEFAULT_HEIGHT = go1.HOME_TRUNK_HEIGHT  # m, the stand height
 
 
 @dataclass(frozen=True)

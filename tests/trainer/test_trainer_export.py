@@ -11,7 +11,8 @@ import onnxruntime as ort
 import pytest
 import torch
 
-from protocol.spaces import CHECKPOINT_METADATA_KEYS, ONNX_INPUTS, ONNX_METADATA_KEY, ONNX_OUTPUTS
+from protocol.checkpoint_metadata import CHECKPOINT_METADATA_KEYS
+from protocol.spaces import ONNX_INPUTS, ONNX_METADATA_KEY, ONNX_OUTPUTS
 from trainer.config import get_config
 from trainer.export import export_random_checkpoint, export_run, random_policy, read_metadata
 from trainer.train import train
