@@ -156,3 +156,19 @@ def test_sample_prediction_exports_with_parity(tmp_path, sampler: str) -> None:
     with torch.no_grad():
         ref = policy.sample(*(torch.from_numpy(feed[k]) for k in ONNX_INPUTS), sampler=sampler)
     np.testing.assert_allclose(out, ref.numpy(), atol=1e-4, rtol=0)
+
+
+def test_metadata_the_server_would_refuse_fails_at_export(tmp_path) -> None:
+    from protocol.checkpoint_metadata import CheckpointMetadataError
+    from trainer.export import export_policy
+
+    too_fast = {"vx": [0.0, 5.0], "yaw_rate": [-0.5, 0.5], "height": [0.25, 0.3]}
+    out = tmp_path / "refused.onnx"
+    with pytest.raises(CheckpointMetadataError, match=r"goal_ranges.vx.*protocol limits"):
+        export_policy(
+            random_policy("tiny"),
+            out,
+            config=get_config("tiny"),
+            dataset_info={"goal_ranges": too_fast},
+        )
+    assert not out.exists()  # nothing written
