@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from protocol import go1
 from protocol.keys import KeySpace
 from protocol.messages import InferenceRequest, RobotMode, RobotState, Telemetry
 from protocol.spaces import NUM_JOINTS
@@ -62,13 +63,13 @@ class RobotClient:
     ) -> None:
         """`env`, `transport` and `clock` default to the simulator, Zenoh and the config's clock;
         `stop` aborts a client-mode session that is still waiting for its router."""
-        from sim.env import STAND_ACTION, EnvConfig, Go1Env
+        from sim.env import EnvConfig, Go1Env
         from sim.history import ProprioHistory
 
         self.config = config
         self.keys = KeySpace(config.prefix)
         self.env = env if env is not None else Go1Env(EnvConfig(control_dt=config.control_dt))
-        self.stand_action = np.asarray(STAND_ACTION, dtype=np.float64)
+        self.stand_action = np.asarray(go1.HOME_POSE, dtype=np.float64)  # the safe-mode stand
         self._owns_transport = transport is None
         self.transport = transport or ZenohTransport(
             config.zenoh,

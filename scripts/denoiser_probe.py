@@ -17,6 +17,7 @@ import argparse
 import numpy as np
 import torch
 
+from protocol import go1
 from sim.env import Go1Env
 from sim.evaluation.modes import ModeCensusConfig, build_windows, segment_projection
 from trainer.rundir import load_run
@@ -62,7 +63,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("run_dir", help="a training run (holds last.pt)")
     parser.add_argument("--resets", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=20)
-    parser.add_argument("--goal", default="0.5,0,0.27", help="vx,yaw_rate,height")
+    parser.add_argument(
+        "--goal", default=f"0.5,0,{go1.HOME_TRUNK_HEIGHT}", help="vx,yaw_rate,height"
+    )
     args = parser.parse_args(argv)
     goal = tuple(float(x) for x in args.goal.split(","))
     probe(args.run_dir, args.resets, args.repeats, goal)
