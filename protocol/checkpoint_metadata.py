@@ -37,10 +37,6 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
-def _fail(message: str) -> CheckpointMetadataError:
-    return CheckpointMetadataError(message)
-
-
 @dataclass(frozen=True)
 class CheckpointMetadata:
     """The JSON document of one checkpoint. Validated when built; raises CheckpointMetadataError."""
@@ -75,11 +71,11 @@ class CheckpointMetadata:
 
     def __post_init__(self) -> None:
         if self.format_version != FORMAT_VERSION:
-            raise _fail(
+            raise CheckpointMetadataError(
                 f"metadata `format_version` must be {FORMAT_VERSION}. Got {self.format_version!r:.20}."
             )
         if self.protocol_version != PROTOCOL_VERSION:
-            raise _fail(
+            raise CheckpointMetadataError(
                 f"metadata `protocol_version` must be {PROTOCOL_VERSION}. Got {self.protocol_version!r:.20}."
             )
         for key, want in (
@@ -88,14 +84,16 @@ class CheckpointMetadata:
             ("goal_dim", spaces.GOAL_DIM),
         ):
             if getattr(self, key) != want:
-                raise _fail(f"metadata `{key}` must be {want}. Got {getattr(self, key)!r:.20}.")
+                raise CheckpointMetadataError(
+                    f"metadata `{key}` must be {want}. Got {getattr(self, key)!r:.20}."
+                )
         self._int("history", 1, MAX_HISTORY)
         self._int("horizon", 1, MAX_HISTORY)
         self._int("sampling_steps", 1, MAX_SAMPLING_STEPS)
         self._int("train_steps", 1, MAX_SAMPLING_STEPS)
         self._choice("sampler", SAMPLERS)
         if self.action_mode != spaces.ACTION_MODE:
-            raise _fail(
+            raise CheckpointMetadataError(
                 f"metadata `action_mode` must be {spaces.ACTION_MODE!r}. Got {self.action_mode!r:.40}."
             )
         ranges = _goal_ranges(self.goal_ranges)
@@ -103,44 +101,54 @@ class CheckpointMetadata:
         object.__setattr__(self, "default_goal", _default_goal(self.default_goal, ranges))
         object.__setattr__(self, "pd_gains", _pd_gains(self.pd_gains))
         if not isinstance(self.train_config, Mapping):
-            raise _fail(
+            raise CheckpointMetadataError(
                 f"metadata `train_config` must be an object. Got {self.train_config!r:.40}."
             )
         for key in ("dataset_fingerprint", "name", "created"):
             value = getattr(self, key)
             if not isinstance(value, str) and (key == "dataset_fingerprint" or value is not None):
-                raise _fail(f"metadata `{key}` must be a string. Got {value!r:.40}.")
+                raise CheckpointMetadataError(
+                    f"metadata `{key}` must be a string. Got {value!r:.40}."
+                )
         self._optional_sequences()
         self._choice("inference_graph", INFERENCE_GRAPHS, optional=True)
         self._choice("weights", WEIGHT_FORMS, optional=True)
         for key in ("fused_parity_max_abs", "weights_parity_max_abs"):
             value = getattr(self, key)
             if value is not None and not (_is_number(value) and value >= 0):
-                raise _fail(f"metadata `{key}` must be a number >= 0. Got {value!r:.20}.")
+                raise CheckpointMetadataError(
+                    f"metadata `{key}` must be a number >= 0. Got {value!r:.20}."
+                )
         if not isinstance(self.extra, Mapping):
-            raise _fail("metadata `extra` must be a mapping")
+            raise CheckpointMetadataError("metadata `extra` must be a mapping")
         declared = set(self.extra) & {f.name for f in dataclasses.fields(self)}
         if declared:
-            raise _fail(f"metadata `extra` repeats declared keys {sorted(declared)}")
+            raise CheckpointMetadataError(
+                f"metadata `extra` repeats declared keys {sorted(declared)}"
+            )
 
     def _int(self, key: str, lo: int, hi: int) -> None:
         value = getattr(self, key)
         if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
-            raise _fail(f"metadata `{key}` must be an integer in [{lo}, {hi}]. Got {value!r:.40}.")
+            raise CheckpointMetadataError(
+                f"metadata `{key}` must be an integer in [{lo}, {hi}]. Got {value!r:.40}."
+            )
 
     def _choice(self, key: str, choices: tuple[str, ...], *, optional: bool = False) -> None:
         value = getattr(self, key)
         if optional and value is None:
             return
         if value not in choices:
-            raise _fail(f"metadata `{key}` must be one of {list(choices)}. Got {value!r:.40}.")
+            raise CheckpointMetadataError(
+                f"metadata `{key}` must be one of {list(choices)}. Got {value!r:.40}."
+            )
 
     def _optional_sequences(self) -> None:
         if self.goal_fields is not None:
             if not isinstance(self.goal_fields, list | tuple) or tuple(self.goal_fields) != (
                 spaces.GOAL_FIELDS
             ):
-                raise _fail(
+                raise CheckpointMetadataError(
                     f"metadata `goal_fields` must be {list(spaces.GOAL_FIELDS)}. "
                     f"Got {self.goal_fields!r:.60}."
                 )
@@ -152,7 +160,7 @@ class CheckpointMetadata:
                 and all(_is_number(v) for v in self.stand_action)
             )
             if not ok:
-                raise _fail(
+                raise CheckpointMetadataError(
                     f"metadata `stand_action` must be {spaces.ACTION_DIM} finite numbers. "
                     f"Got {self.stand_action!r:.60}."
                 )
@@ -161,7 +169,7 @@ class CheckpointMetadata:
             if not isinstance(self.trained_gaits, list | tuple) or not all(
                 isinstance(g, str) for g in self.trained_gaits
             ):
-                raise _fail(
+                raise CheckpointMetadataError(
                     f"metadata `trained_gaits` must be a list of names. Got {self.trained_gaits!r:.60}."
                 )
             object.__setattr__(self, "trained_gaits", tuple(self.trained_gaits))
@@ -172,13 +180,13 @@ class CheckpointMetadata:
     def from_dict(cls, doc: Any) -> CheckpointMetadata:
         """Build from a decoded JSON document; undeclared keys go to `extra`."""
         if not isinstance(doc, Mapping):
-            raise _fail("metadata must be a JSON object")
+            raise CheckpointMetadataError("metadata must be a JSON object")
         if "extra" in doc:
-            raise _fail("metadata key `extra` is reserved")
+            raise CheckpointMetadataError("metadata key `extra` is reserved")
         fields = {f.name for f in dataclasses.fields(cls) if f.name != "extra"}
         missing = [k for k in CHECKPOINT_METADATA_KEYS if k not in doc]
         if missing:
-            raise _fail(f"metadata is missing keys {missing}")
+            raise CheckpointMetadataError(f"metadata is missing keys {missing}")
         known = {k: v for k, v in doc.items() if k in fields}
         extra = {k: v for k, v in doc.items() if k not in fields}
         return cls(**known, extra=extra)
@@ -188,7 +196,7 @@ class CheckpointMetadata:
         try:
             doc = json.loads(text)
         except ValueError as exc:
-            raise _fail(f"metadata is not valid JSON: {exc}") from exc
+            raise CheckpointMetadataError(f"metadata is not valid JSON: {exc}") from exc
         return cls.from_dict(doc)
 
     def to_dict(self) -> dict[str, Any]:
@@ -215,7 +223,7 @@ CHECKPOINT_METADATA_KEYS: tuple[str, ...] = tuple(
 
 def _goal_ranges(ranges: Any) -> dict[str, tuple[float, float]]:
     if not isinstance(ranges, Mapping) or set(ranges) != set(spaces.GOAL_FIELDS):
-        raise _fail(
+        raise CheckpointMetadataError(
             f"metadata `goal_ranges` must have exactly {list(spaces.GOAL_FIELDS)}. Got {ranges!r:.80}."
         )
     out: dict[str, tuple[float, float]] = {}
@@ -223,10 +231,12 @@ def _goal_ranges(ranges: Any) -> dict[str, tuple[float, float]]:
         pair = ranges[name]
         ok = isinstance(pair, list | tuple) and len(pair) == 2 and all(_is_number(v) for v in pair)
         if not ok or not pair[0] <= pair[1]:
-            raise _fail(f"metadata `goal_ranges.{name}` must be [lo, hi]. Got {pair!r:.40}.")
+            raise CheckpointMetadataError(
+                f"metadata `goal_ranges.{name}` must be [lo, hi]. Got {pair!r:.40}."
+            )
         sane_lo, sane_hi = go1.GOAL_SANITY_LIMITS[name]
         if pair[0] < sane_lo or pair[1] > sane_hi:
-            raise _fail(
+            raise CheckpointMetadataError(
                 f"metadata `goal_ranges.{name}` {list(pair)} exceeds the protocol limits "
                 f"[{sane_lo}, {sane_hi}]."
             )
@@ -236,11 +246,13 @@ def _goal_ranges(ranges: Any) -> dict[str, tuple[float, float]]:
 
 def _default_goal(default: Any, ranges: dict[str, tuple[float, float]]) -> dict[str, float]:
     if not isinstance(default, Mapping) or set(default) != set(spaces.GOAL_FIELDS):
-        raise _fail(f"metadata `default_goal` must have {list(spaces.GOAL_FIELDS)}.")
+        raise CheckpointMetadataError(
+            f"metadata `default_goal` must have {list(spaces.GOAL_FIELDS)}."
+        )
     for name, (lo, hi) in ranges.items():
         value = default[name]
         if not _is_number(value) or not lo <= value <= hi:
-            raise _fail(
+            raise CheckpointMetadataError(
                 f"metadata `default_goal.{name}` must lie in goal_ranges [{lo}, {hi}]. Got {value!r:.20}."
             )
     return {name: float(default[name]) for name in spaces.GOAL_FIELDS}
@@ -253,5 +265,7 @@ def _pd_gains(gains: Any) -> dict[str, float]:
         and all(_is_number(v) and v >= 0 for v in gains.values())
     )
     if not ok:
-        raise _fail(f'metadata `pd_gains` must be {{"kp": >= 0, "kd": >= 0}}. Got {gains!r:.60}.')
+        raise CheckpointMetadataError(
+            f'metadata `pd_gains` must be {{"kp": >= 0, "kd": >= 0}}. Got {gains!r:.60}.'
+        )
     return {"kp": float(gains["kp"]), "kd": float(gains["kd"])}

@@ -46,7 +46,6 @@ from trainer.rundir import atomic_write_bytes, load_run
 logger = logging.getLogger(__name__)
 
 OPSET = 17
-GRAPH_FORMS: tuple[str, ...] = INFERENCE_GRAPHS
 FUSED_PARITY_ATOL = 1e-4  # the fused graph must match `policy.sample` this closely (raw units)
 # 8-bit weights change the actions (the closed-loop suite decides whether that is acceptable);
 # beyond this the quantization itself is broken (rad, raw units).
@@ -235,8 +234,8 @@ def export_policy(
 
     from trainer import onnx_optimize
 
-    if graph not in GRAPH_FORMS:
-        raise ValueError(f"`graph` must be one of {GRAPH_FORMS}. Got {graph!r}.")
+    if graph not in INFERENCE_GRAPHS:
+        raise ValueError(f"`graph` must be one of {INFERENCE_GRAPHS}. Got {graph!r}.")
     if weights not in WEIGHT_FORMS:
         raise ValueError(f"`weights` must be one of {WEIGHT_FORMS}. Got {weights!r}.")
     out_path = Path(out_path)
