@@ -7,7 +7,9 @@ One control step = one call of the policy: the condition encoders and all S deno
 Models: `walk` and `five-skill` (untrained, `trainer.export.random_policy`, seed 0), `shipped`
 (runs/go1_walk, the DDPM run behind checkpoints/go1_walk.onnx; `--shipped-run` overrides) and
 `shipped-tf-rhc` (runs/go1_walk_tf_rhc behind checkpoints/go1_walk_tf_rhc.onnx); any config name (e.g.
-`tiny`) or `run:DIR` works too. Variants:
+`tiny`) or `run:DIR` works too. Without the training run (a fresh clone), `shipped*` time the
+shipped file as it is (`checkpoint-file`) and every other variant on its architecture (the
+`train_config` in its metadata) with random weights. Variants:
 
 - pytorch-eager (the baseline): `DiffusionPolicy.sample` in eval mode under `inference_mode`,
   torch.set_num_threads(1) — the plain sampling loop (it computes the memory K/V once per call);
@@ -32,6 +34,7 @@ against pytorch-eager on the same inputs and noise (raw joint targets, rad).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import sys
 import tempfile
@@ -81,8 +84,9 @@ class Variant:
 
 # --- models and inputs ------------------------------------------------------------------------
 def load_model(name: str, shipped_run: str | None):
-    """(policy, config, label, checkpoint file or None) for a config name, `shipped`,
-    `shipped-tf-rhc` or `run:DIR` (any training run directory)."""
+    """(policy, config, label, checkpoint file or None, whether the policy carries the
+    checkpoint's weights) for a config name, `shipped`, `shipped-tf-rhc` or `run:DIR` (any
+    training run directory)."""
     from trainer.config import get_config
     from trainer.export import random_policy
     from trainer.rundir import load_run
@@ -94,12 +98,36 @@ def load_model(name: str, shipped_run: str | None):
         run_dir, checkpoint = name[4:], None
     else:
         cfg = get_config(name)
-        return random_policy(cfg, seed=0), cfg, f"random init, config {name}", None
-    if not (Path(run_dir) / "last.pt").is_file():
-        raise FileNotFoundError(f"{name}: no {run_dir}/last.pt")
-    run = load_run(run_dir)
-    label = f"trained run {run_dir} ({run.config.name})"
-    return run.policy.eval(), run.config, label, Path(checkpoint) if checkpoint else None
+        return random_policy(cfg, seed=0), cfg, f"random init, config {name}", None, False
+    if (Path(run_dir) / "last.pt").is_file():
+        run = load_run(run_dir)
+        label = f"trained run {run_dir} ({run.config.name})"
+        checkpoint = Path(checkpoint) if checkpoint else None
+        return run.policy.eval(), run.config, label, checkpoint, True
+    if checkpoint is None or not Path(checkpoint).is_file():
+        raise FileNotFoundError(f"{name}: no {run_dir}/last.pt and no checkpoint file")
+    # A fresh clone has the shipped file but no training run: time the file itself
+    # (`checkpoint-file`) and every other variant on its architecture, built from the
+    # training config the file carries. Cost depends on the shapes, not on the weights.
+    cfg = shipped_config(Path(checkpoint))
+    label = f"architecture of {checkpoint} (random init: no {run_dir}/last.pt)"
+    return random_policy(cfg, seed=0), cfg, label, Path(checkpoint), False
+
+
+def shipped_config(checkpoint: Path):
+    """The `ExperimentConfig` a checkpoint was trained with (its `train_config` metadata)."""
+    import json
+
+    import onnx
+
+    from protocol.spaces import ONNX_METADATA_KEY
+    from trainer.config import ExperimentConfig
+
+    model = onnx.load(str(checkpoint), load_external_data=False)
+    props = {p.key: p.value for p in model.metadata_props}
+    if ONNX_METADATA_KEY not in props:
+        raise ValueError(f"{checkpoint}: no `{ONNX_METADATA_KEY}` metadata")
+    return ExperimentConfig.from_dict(json.loads(props[ONNX_METADATA_KEY])["train_config"])
 
 
 def make_feeds(policy, steps: int, count: int, seed: int = 0) -> list[dict[str, np.ndarray]]:
@@ -300,7 +328,7 @@ def time_variants(variants: list[Variant], feed, calls: int, warmup: int, rounds
 
 
 def bench_model(name: str, args, workdir: Path) -> tuple[list[dict], dict]:
-    policy, cfg, label, checkpoint = load_model(name, args.shipped_run)
+    policy, cfg, label, checkpoint, same_weights = load_model(name, args.shipped_run)
     names = set(args.variants.split(",")) if args.variants else None
     variants = [v for v in torch_variants(policy) if names is None or v.name in names]
     if not any(v.name == "pytorch-eager" for v in variants):
@@ -314,6 +342,8 @@ def bench_model(name: str, args, workdir: Path) -> tuple[list[dict], dict]:
         )
         for v in variants
     }
+    if not same_weights and "checkpoint-file" in diffs:
+        diffs["checkpoint-file"] = None  # other weights than the stand-in's: no parity figure
     time_variants(variants, feeds[0], args.calls, args.warmup, args.rounds)
     eager_ms = summarize_ms(variants[0].samples)["median_ms"]
     rows = []
@@ -338,6 +368,7 @@ def bench_model(name: str, args, workdir: Path) -> tuple[list[dict], dict]:
     info = {"label": label, "config": cfg.name, "d_model": mc.d_model, "n_layers": mc.n_layers}
     info.update(sampler=mc.sampler, steps=policy.sampling_steps(), horizon=mc.horizon)
     info["params"] = int(sum(p.numel() for p in policy.network.parameters()))
+    info["model_config"] = dataclasses.asdict(mc)
     product = workdir / "product.onnx"
     if product.is_file():
         import onnx
@@ -390,9 +421,9 @@ COLUMNS = [
 
 def roofline(models: dict[str, dict], results: list[dict]) -> dict:
     from bench import roofline as rf
-    from trainer.config import get_config
+    from trainer.config import ModelConfig
 
-    cfgs = {name: get_config(info["config"]).model for name, info in models.items()}
+    cfgs = {name: ModelConfig(**info["model_config"]) for name, info in models.items()}
     nodes = {
         name: info["product_nodes"] for name, info in models.items() if "product_nodes" in info
     }

@@ -126,3 +126,24 @@ def test_sse_flood_json_layout(tmp_path: Path) -> None:
     rows = json.loads(out.read_text())
     assert [(r["streams_opened"], r["streams_accepted"]) for r in rows] == [(0, 0), (40, 32)]
     assert all(r["requests"] > 0 and math.isfinite(r["p95_ms"]) for r in rows)
+
+
+def test_inference_shipped_without_training_run(tmp_path: Path) -> None:
+    """A fresh clone has checkpoints/ but no runs/: `shipped` still runs, on the file's architecture."""
+    out = tmp_path / "inference.json"
+    proc = _run(
+        "inference.py",
+        *("--models", "shipped", "--shipped-run", str(tmp_path / "no-run")),
+        *("--calls", "5", "--warmup", "1", "--rounds", "1", "--no-roofline"),
+        *("--variants", "pytorch-eager,product,checkpoint-file", "--json", str(out)),
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    data = json.loads(out.read_text())
+    rows = {r["variant"]: r for r in data["results"]}
+    assert set(rows) == {"pytorch-eager", "product", "checkpoint-file"}
+    assert rows["product"]["max_abs_diff"] < 1e-4
+    assert rows["checkpoint-file"]["max_abs_diff"] is None  # other weights: no parity claim
+    assert rows["checkpoint-file"]["median_ms"] > 0
+    shipped = data["models"]["shipped"]
+    assert "random init" in shipped["label"]
+    assert (shipped["d_model"], shipped["n_layers"], shipped["steps"]) == (64, 4, 10)
