@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/inference.py --json bench/results/inference.json
     .venv/bin/python bench/inference.py --models tiny --calls 20 --rounds 1   # smoke
+    .venv/bin/python bench/inference.py --models shipped --variants product --batches 1,32  # batching
 
 One control step = one call of the policy: the condition encoders and all S denoising steps.
 Models: `walk` and `five-skill` (untrained, `trainer.export.random_policy`, seed 0), `shipped`
@@ -130,8 +131,11 @@ def shipped_config(checkpoint: Path):
     return ExperimentConfig.from_dict(json.loads(props[ONNX_METADATA_KEY])["train_config"])
 
 
-def make_feeds(policy, steps: int, count: int, seed: int = 0) -> list[dict[str, np.ndarray]]:
-    """Batch-1 inputs uniform over the normalizers' [-1, 1] ranges, standard-normal noise."""
+def make_feeds(
+    policy, steps: int, count: int, seed: int = 0, batch: int = 1
+) -> list[dict[str, np.ndarray]]:
+    """Inputs of `batch` robots uniform over the normalizers' [-1, 1] ranges, standard-normal
+    noise."""
     rng = np.random.default_rng(seed)
     mc, norm = policy.config, policy.normalizer
 
@@ -141,10 +145,12 @@ def make_feeds(policy, steps: int, count: int, seed: int = 0) -> list[dict[str, 
 
     return [
         {
-            "state_history": raw(norm.state, 1, mc.history, mc.state_dim),
-            "action_history": raw(norm.action, 1, mc.history, mc.action_dim),
-            "goal_history": raw(norm.goal, 1, mc.history, mc.goal_dim),
-            "noise": rng.standard_normal((1, steps, mc.horizon, mc.action_dim), dtype=np.float32),
+            "state_history": raw(norm.state, batch, mc.history, mc.state_dim),
+            "action_history": raw(norm.action, batch, mc.history, mc.action_dim),
+            "goal_history": raw(norm.goal, batch, mc.history, mc.goal_dim),
+            "noise": rng.standard_normal(
+                (batch, steps, mc.horizon, mc.action_dim), dtype=np.float32
+            ),
         }
         for _ in range(count)
     ]
@@ -334,36 +340,9 @@ def bench_model(name: str, args, workdir: Path) -> tuple[list[dict], dict]:
     if not any(v.name == "pytorch-eager" for v in variants):
         variants = torch_variants(policy)[:1] + variants  # the baseline is always measured
     variants += onnx_variants(policy, cfg, workdir, not args.no_lossy, names, checkpoint)
-    feeds = make_feeds(policy, policy.sampling_steps(), args.check_inputs)
-    reference = [variants[0].run(f) for f in feeds]
-    diffs = {
-        v.name: max(
-            float(np.abs(v.run(f) - r).max()) for f, r in zip(feeds, reference, strict=True)
-        )
-        for v in variants
-    }
-    if not same_weights and "checkpoint-file" in diffs:
-        diffs["checkpoint-file"] = None  # other weights than the stand-in's: no parity figure
-    time_variants(variants, feeds[0], args.calls, args.warmup, args.rounds)
-    eager_ms = summarize_ms(variants[0].samples)["median_ms"]
     rows = []
-    for v in variants:
-        stats = summarize_ms(v.samples)
-        rows.append(
-            {
-                "model": name,
-                "variant": v.name,
-                "median_ms": stats["median_ms"],
-                "p99_ms": stats["p99_ms"],
-                "speedup_vs_eager": eager_ms / stats["median_ms"],
-                "max_abs_diff": diffs[v.name],
-                "lossy": v.lossy,
-                "mean_ms": stats["mean_ms"],
-                "min_ms": stats["min_ms"],
-                "calls": stats["calls"],
-                "note": v.note,
-            }
-        )
+    for batch in args.batches:
+        rows += bench_batch(name, variants, policy, batch, same_weights, args)
     mc = policy.config
     info = {"label": label, "config": cfg.name, "d_model": mc.d_model, "n_layers": mc.n_layers}
     info.update(sampler=mc.sampler, steps=policy.sampling_steps(), horizon=mc.horizon)
@@ -377,6 +356,45 @@ def bench_model(name: str, args, workdir: Path) -> tuple[list[dict], dict]:
     return rows, info
 
 
+def bench_batch(name, variants: list[Variant], policy, batch: int, same_weights: bool, args):
+    """Rows of every variant at one batch size (the same inputs for all), timed in turn."""
+    feeds = make_feeds(policy, policy.sampling_steps(), args.check_inputs, batch=batch)
+    reference = [variants[0].run(f) for f in feeds]
+    diffs = {
+        v.name: max(
+            float(np.abs(v.run(f) - r).max()) for f, r in zip(feeds, reference, strict=True)
+        )
+        for v in variants
+    }
+    if not same_weights and "checkpoint-file" in diffs:
+        diffs["checkpoint-file"] = None  # other weights than the stand-in's: no parity figure
+    for v in variants:
+        v.samples = []
+    time_variants(variants, feeds[0], args.calls, args.warmup, args.rounds)
+    eager_ms = summarize_ms(variants[0].samples)["median_ms"]
+    rows = []
+    for v in variants:
+        stats = summarize_ms(v.samples)
+        rows.append(
+            {
+                "model": name,
+                "variant": v.name,
+                "batch": batch,
+                "median_ms": stats["median_ms"],
+                "p99_ms": stats["p99_ms"],
+                "per_robot_ms": stats["median_ms"] / batch,
+                "speedup_vs_eager": eager_ms / stats["median_ms"],
+                "max_abs_diff": diffs[v.name],
+                "lossy": v.lossy,
+                "mean_ms": stats["mean_ms"],
+                "min_ms": stats["min_ms"],
+                "calls": stats["calls"],
+                "note": v.note,
+            }
+        )
+    return rows
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", default=",".join(DEFAULT_MODELS))
@@ -388,8 +406,16 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--no-roofline", action="store_true")
     parser.add_argument("--check-inputs", type=int, default=4, help="inputs for max_abs_diff")
     parser.add_argument("--shipped-run", default=None, help="run dir of the shipped checkpoint")
+    parser.add_argument(
+        "--batches",
+        type=lambda text: [int(b) for b in text.split(",") if b],
+        default=[1],
+        help="comma list of batch sizes (robots per call), each timed for every variant",
+    )
     parser.add_argument("--json", default=None, help="write results here")
     args = parser.parse_args(argv)
+    if not args.batches or min(args.batches) < 1:
+        parser.error(f"`--batches` must list batch sizes >= 1. Got {args.batches}.")
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     machine = machine_info()
     if machine["loadavg_start"][0] > 1.5:
@@ -399,11 +425,12 @@ def main(argv: list[str] | None = None) -> dict:
         for name in [m for m in args.models.split(",") if m]:
             rows, models[name] = bench_model(name, args, Path(tmp) / name.replace("/", "_"))
             results += rows
-            print(f"\n### {name} ({models[name]['label']}), batch 1, one thread\n")
-            print(markdown_table(rows, COLUMNS))
+            for batch in args.batches:
+                print(f"\n### {name} ({models[name]['label']}), batch {batch}, one thread\n")
+                print(markdown_table([r for r in rows if r["batch"] == batch], COLUMNS))
     out = {"results": results, "models": models, "settings": vars(args)}
     if not args.no_roofline:
-        out["roofline"] = roofline(models, results)
+        out["roofline"] = roofline(models, results, args.batches)
     out["machine"] = finish_machine_info(machine)
     write_json(args.json, out)
     return out
@@ -413,13 +440,14 @@ COLUMNS = [
     ("variant", "variant", "s"),
     ("median_ms", "median ms", ".3f"),
     ("p99_ms", "p99 ms", ".3f"),
+    ("per_robot_ms", "ms per robot", ".3f"),
     ("speedup_vs_eager", "× eager", ".1f"),
     ("max_abs_diff", "max |Δa| rad", ".1e"),
     ("lossy", "lossy", ""),
 ]
 
 
-def roofline(models: dict[str, dict], results: list[dict]) -> dict:
+def roofline(models: dict[str, dict], results: list[dict], batches: list[int]) -> dict:
     from bench import roofline as rf
     from trainer.config import ModelConfig
 
@@ -428,14 +456,28 @@ def roofline(models: dict[str, dict], results: list[dict]) -> dict:
         name: info["product_nodes"] for name, info in models.items() if "product_nodes" in info
     }
     measured = rf.measure(cfgs, nodes)
-    print("\n### roofline (batch 1, one thread)\n")
-    for name in cfgs:
-        product = next(
-            (r["median_ms"] for r in results if r["model"] == name and r["variant"] == "product"),
+
+    def product_ms(name: str, batch: int) -> float | None:
+        return next(
+            (
+                r["median_ms"]
+                for r in results
+                if (r["model"], r["variant"], r["batch"]) == (name, "product", batch)
+            ),
             None,
         )
-        measured[name]["product_median_ms"] = product
-        print("- " + rf.line(name, measured[name], product))
+
+    print("\n### roofline (batch 1, one thread)\n")
+    for name in cfgs:
+        measured[name]["product_median_ms"] = product_ms(name, 1)
+        print("- " + rf.line(name, measured[name], product_ms(name, 1)))
+    for batch in (b for b in batches if b > 1):
+        print(f"\n### roofline (batch {batch}, one thread)\n")
+        for name, model_cfg in cfgs.items():
+            floors = rf.batch_floors(measured[name], model_cfg, batch)
+            floors["product_median_ms"] = product_ms(name, batch)
+            measured[name].setdefault("batches", {})[str(batch)] = floors
+            print("- " + rf.batch_line(name, floors))
     return measured
 
 

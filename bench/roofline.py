@@ -178,6 +178,51 @@ def line(name: str, r: dict, measured_ms: float | None) -> str:
     return text + "."
 
 
+def batch_floors(r: dict, model_cfg, batch: int) -> dict:
+    """Floors of one call for `batch` robots, from `measure`'s batch-1 figures: the FLOPs grow
+    with the batch, the weight reads do not (each matrix is read once per step for all rows),
+    nor does the node count. The arithmetic floor is given at the 1024³ peak and at numpy's
+    rate for the model's own GEMM shape at this batch (4·batch rows, d -> ffn·d)."""
+    d = model_cfg.d_model
+    shaped = sgemm_gflops(model_cfg.horizon * batch, d, model_cfg.ffn_mult * d, repeats=5)
+    flops = r["flops_per_call"] * batch
+    out = {
+        "batch": batch,
+        "flops_per_call": flops,
+        "sgemm_peak_gflops": r["sgemm_peak_gflops"],
+        "sgemm_shaped_gflops": shaped,
+        "arithmetic_floor_ms": flops / r["sgemm_peak_gflops"] / 1e6,
+        "arithmetic_shaped_floor_ms": flops / shaped / 1e6,
+        "memory_floor_ms": r["memory_floor_ms"],
+    }
+    if "dispatch_floor_ms" in r:
+        out["dispatch_floor_ms"] = r["dispatch_floor_ms"]
+    return out
+
+
+def batch_line(name: str, f: dict) -> str:
+    """One roofline sentence for a batch of robots (per call, and per robot)."""
+    b = f["batch"]
+    bound = max(f["arithmetic_floor_ms"], f["memory_floor_ms"], f.get("dispatch_floor_ms", 0))
+    text = (
+        f"{name} at batch {b}: {f['flops_per_call'] / 1e6:.0f} MFLOP per call → arithmetic floor "
+        f"{f['arithmetic_floor_ms']:.2f} ms at the {f['sgemm_peak_gflops']:.0f} GFLOP/s peak "
+        f"({f['arithmetic_floor_ms'] / b:.3f} ms per robot), "
+        f"{f['arithmetic_shaped_floor_ms']:.2f} ms at numpy's {f['sgemm_shaped_gflops']:.0f} "
+        f"GFLOP/s for the model's own GEMM shape ({f['arithmetic_shaped_floor_ms'] / b:.3f} ms "
+        f"per robot); memory floor {f['memory_floor_ms']:.2f} ms"
+    )
+    if "dispatch_floor_ms" in f:
+        text += f"; dispatch floor {f['dispatch_floor_ms']:.2f} ms"
+    measured = f.get("product_median_ms")
+    if measured is not None:
+        text += (
+            f"; measured product {measured:.2f} ms ({measured / b:.3f} ms per robot) = "
+            f"{measured / bound:.1f}× the tightest floor"
+        )
+    return text + "."
+
+
 def main(model_names: list[str], json_path: str | None) -> dict:
     from trainer.config import get_config
 

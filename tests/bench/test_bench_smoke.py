@@ -147,3 +147,24 @@ def test_inference_shipped_without_training_run(tmp_path: Path) -> None:
     shipped = data["models"]["shipped"]
     assert "random init" in shipped["label"]
     assert (shipped["d_model"], shipped["n_layers"], shipped["steps"]) == (64, 4, 10)
+
+
+def test_inference_batches(tmp_path: Path) -> None:
+    """`--batches 1,3`: every variant at each batch size, per-robot cost and a batch roofline."""
+    out = tmp_path / "inference.json"
+    proc = _run(
+        "inference.py",
+        *("--models", "tiny", "--batches", "1,3", "--calls", "6", "--warmup", "1"),
+        *("--rounds", "1", "--variants", "pytorch-eager,product", "--json", str(out)),
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    data = json.loads(out.read_text())
+    rows = {(r["variant"], r["batch"]): r for r in data["results"]}
+    assert set(rows) == {(v, b) for v in ("pytorch-eager", "product") for b in (1, 3)}
+    for (_, batch), row in rows.items():
+        assert row["per_robot_ms"] == pytest.approx(row["median_ms"] / batch)
+    assert rows[("product", 3)]["max_abs_diff"] < 1e-4  # exact at batch 3 too
+    floors = data["roofline"]["tiny"]["batches"]["3"]
+    assert floors["flops_per_call"] == pytest.approx(3 * data["roofline"]["tiny"]["flops_per_call"])
+    assert floors["product_median_ms"] == rows[("product", 3)]["median_ms"]
+    assert "batch 3, one thread" in proc.stdout
