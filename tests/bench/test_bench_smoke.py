@@ -168,3 +168,18 @@ def test_inference_batches(tmp_path: Path) -> None:
     assert floors["flops_per_call"] == pytest.approx(3 * data["roofline"]["tiny"]["flops_per_call"])
     assert floors["product_median_ms"] == rows[("product", 3)]["median_ms"]
     assert "batch 3, one thread" in proc.stdout
+
+
+def test_fleet_serves_the_shipped_checkpoint_by_default(tmp_path: Path) -> None:
+    """Without `--checkpoint` (a fresh clone, no training run): the shipped file is served."""
+    out = tmp_path / "fleet.json"
+    proc = _run(
+        "fleet.py",
+        *("--fleet", "1", "--duration", "1", "--warmup", "0.5", "--configs", "batch32"),
+        *("--json", str(out)),
+        timeout=180,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    data = json.loads(out.read_text())
+    assert Path(data["checkpoint"]) == Path("checkpoints/go1_walk.onnx")
+    assert data["results"][0]["replies"] > 0
