@@ -1,4 +1,4 @@
-"""Per-control-step inference latency at batch 1 on ONE thread: PyTorch eager vs every ONNX form.
+"""Per-control-step inference latency on ONE thread: PyTorch eager vs every ONNX form, by batch.
 
     .venv/bin/python bench/inference.py --json bench/results/inference.json
     .venv/bin/python bench/inference.py --models tiny --calls 20 --rounds 1   # smoke

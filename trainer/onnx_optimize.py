@@ -27,6 +27,16 @@ Measured on one core (bench/inference.py): the default form is the fastest at ba
 batch 32 the MatMul self-attention is a few per cent faster (the contrib kernels loop over
 (robot, head) pairs).
 
+Two more exact attention forms were built for batching and measured against the default on the
+shipped DDPM's architecture in one run each (06:55 UTC, quiet; batch 1 / batch 32 per robot):
+default 1.09 / 0.579 ms; "wide" (every (query, key) product in one broadcast `Mul`, heads summed
+by one `MatMul` with a (d, H) indicator, `ReduceSum` over keys; no per-pair loop at all)
+1.49 / 0.669 ms, and 1.26 / 0.547 ms with it for self-attention only; "folded" cross-attention
+(q and output projections folded per call into each robot's memory keys and values, all heads in
+one per-robot MatMul) 1.10 / 0.624 ms (default in that run 1.02 / 0.602). Neither ships: at 4
+query rows every ONNX Runtime kernel here, looped or broadcast, costs about 1 µs per robot per
+node, which is what batch 32 pays; removing the (robot, head) loop only moves that cost.
+
 It is an exact rewrite (float32 throughout; only the order of rounding differs). `export_policy`
 checks it against `DiffusionPolicy.sample` before writing it. A network with a memory mask (a
 non-delayed layout) is not covered: `supports()` is False and the export keeps the traced graph.

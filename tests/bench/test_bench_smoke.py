@@ -92,26 +92,32 @@ def test_roofline_arithmetic_counts() -> None:
     assert arithmetic(get_config("walk/tf-rhc").model)["steps"] == 1
 
 
+def _fleet(tmp_path: Path, fleet: str, *extra: str) -> tuple[dict, str]:
+    """bench/fleet.py briefly (batching on): its JSON and stdout."""
+    out = tmp_path / "fleet.json"
+    proc = _run(
+        "fleet.py",
+        *("--fleet", fleet, "--duration", "1", "--warmup", "0.5", "--configs", "batch32"),
+        *extra,
+        *("--json", str(out)),
+        timeout=180,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(out.read_text()), proc.stdout
+
+
 def test_fleet_json_layout(tmp_path: Path) -> None:
     """A real server process and two fleet sizes, briefly: every request accounted for."""
     from trainer.export import export_random_checkpoint
 
     ckpt = export_random_checkpoint(tmp_path / "tiny.onnx", "tiny")
-    out = tmp_path / "fleet.json"
-    proc = _run(
-        "fleet.py",
-        *("--fleet", "1,2", "--duration", "1", "--warmup", "0.5", "--configs", "batch32"),
-        *("--checkpoint", str(ckpt), "--json", str(out)),
-        timeout=180,
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    data = json.loads(out.read_text())
+    data, stdout = _fleet(tmp_path, "1,2", "--checkpoint", str(ckpt))
     assert [r["robots"] for r in data["results"]] == [1, 2]
     for row in data["results"]:
         assert row["config"] == "batch32" and row["requests"] >= 25 * row["robots"]
         assert row["replies"] <= row["requests"] and 0.0 <= row["miss_rate"] <= 1.0
     assert set(data["headline"]) == {"batch32"} and data["server_args"] == []
-    assert "Headline:" in proc.stdout
+    assert "Headline:" in stdout
 
 
 def test_sse_flood_json_layout(tmp_path: Path) -> None:
@@ -128,17 +134,27 @@ def test_sse_flood_json_layout(tmp_path: Path) -> None:
     assert all(r["requests"] > 0 and math.isfinite(r["p95_ms"]) for r in rows)
 
 
-def test_inference_shipped_without_training_run(tmp_path: Path) -> None:
-    """A fresh clone has checkpoints/ but no runs/: `shipped` still runs, on the file's architecture."""
+def _inference(tmp_path: Path, *args: str) -> tuple[dict, str]:
+    """bench/inference.py with few calls: its JSON and stdout."""
     out = tmp_path / "inference.json"
     proc = _run(
         "inference.py",
-        *("--models", "shipped", "--shipped-run", str(tmp_path / "no-run")),
-        *("--calls", "5", "--warmup", "1", "--rounds", "1", "--no-roofline"),
-        *("--variants", "pytorch-eager,product,checkpoint-file", "--json", str(out)),
+        *("--calls", "6", "--warmup", "1", "--rounds", "1"),
+        *args,
+        "--json",
+        str(out),
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    data = json.loads(out.read_text())
+    return json.loads(out.read_text()), proc.stdout
+
+
+def test_inference_shipped_without_training_run(tmp_path: Path) -> None:
+    """A fresh clone has checkpoints/ but no runs/: `shipped` still runs, on the file's architecture."""
+    data, _ = _inference(
+        tmp_path,
+        *("--models", "shipped", "--shipped-run", str(tmp_path / "no-run"), "--no-roofline"),
+        *("--variants", "pytorch-eager,product,checkpoint-file"),
+    )
     rows = {r["variant"]: r for r in data["results"]}
     assert set(rows) == {"pytorch-eager", "product", "checkpoint-file"}
     assert rows["product"]["max_abs_diff"] < 1e-4
@@ -151,14 +167,9 @@ def test_inference_shipped_without_training_run(tmp_path: Path) -> None:
 
 def test_inference_batches(tmp_path: Path) -> None:
     """`--batches 1,3`: every variant at each batch size, per-robot cost and a batch roofline."""
-    out = tmp_path / "inference.json"
-    proc = _run(
-        "inference.py",
-        *("--models", "tiny", "--batches", "1,3", "--calls", "6", "--warmup", "1"),
-        *("--rounds", "1", "--variants", "pytorch-eager,product", "--json", str(out)),
+    data, stdout = _inference(
+        tmp_path, *("--models", "tiny", "--batches", "1,3", "--variants", "pytorch-eager,product")
     )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    data = json.loads(out.read_text())
     rows = {(r["variant"], r["batch"]): r for r in data["results"]}
     assert set(rows) == {(v, b) for v in ("pytorch-eager", "product") for b in (1, 3)}
     for (_, batch), row in rows.items():
@@ -167,19 +178,11 @@ def test_inference_batches(tmp_path: Path) -> None:
     floors = data["roofline"]["tiny"]["batches"]["3"]
     assert floors["flops_per_call"] == pytest.approx(3 * data["roofline"]["tiny"]["flops_per_call"])
     assert floors["product_median_ms"] == rows[("product", 3)]["median_ms"]
-    assert "batch 3, one thread" in proc.stdout
+    assert "batch 3, one thread" in stdout
 
 
 def test_fleet_serves_the_shipped_checkpoint_by_default(tmp_path: Path) -> None:
     """Without `--checkpoint` (a fresh clone, no training run): the shipped file is served."""
-    out = tmp_path / "fleet.json"
-    proc = _run(
-        "fleet.py",
-        *("--fleet", "1", "--duration", "1", "--warmup", "0.5", "--configs", "batch32"),
-        *("--json", str(out)),
-        timeout=180,
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    data = json.loads(out.read_text())
+    data, _ = _fleet(tmp_path, "1")
     assert Path(data["checkpoint"]) == Path("checkpoints/go1_walk.onnx")
     assert data["results"][0]["replies"] > 0
