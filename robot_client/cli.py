@@ -25,6 +25,9 @@ from protocol.session import add_zenoh_arguments, zenoh_config_from_args
 
 
 def _env(name: str, default: str) -> str:
+    """The option's default as a *string* from DIFFUSELOCO_<name>: argparse converts a string default
+    with the option's `type` only when that command runs, so a bad value is a one-line usage error
+    of that command (naming the option), never a traceback of every command."""
     return os.environ.get(f"DIFFUSELOCO_{name}", default)
 
 
@@ -174,7 +177,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--realtime-factor",
         type=float,
-        default=float(_env("REALTIME_FACTOR", "1.0")),
+        default=_env("REALTIME_FACTOR", "1.0"),
         help="simulated seconds per wall second in real-time mode (env DIFFUSELOCO_REALTIME_FACTOR)",
     )
     p.add_argument(
@@ -186,24 +189,24 @@ def register(sub: Any) -> None:
         default="",
         help="log the run for the Rerun viewer: FILE.rrd or a rerun+http:// viewer address (extra: rerun)",
     )
-    p.add_argument("--seed", type=int, default=int(_env("SEED", "0")), help="episode e uses seed+e")
+    p.add_argument("--seed", type=int, default=_env("SEED", "0"), help="episode e uses seed+e")
     p.add_argument(
         "--history",
         type=int,
-        default=int(_env("HISTORY", "8")),
+        default=_env("HISTORY", "8"),
         help="h tokens per request; must match the checkpoint (env DIFFUSELOCO_HISTORY)",
     )
     p.add_argument(
         "--default-height",
         type=float,
-        default=float(_env("DEFAULT_HEIGHT", str(go1.HOME_TRUNK_HEIGHT))),
+        default=_env("DEFAULT_HEIGHT", str(go1.HOME_TRUNK_HEIGHT)),
         help="base height (m) of the stand-in-place goal used until a goal arrives",
     )
     p.add_argument("--reply-timeout", type=float, default=5.0, help="s, lockstep wait per reply")
     p.add_argument(
         "--startup-wait",
         type=float,
-        default=float(_env("STARTUP_WAIT", "10")),
+        default=_env("STARTUP_WAIT", "10"),
         help="s to wait for a reachable policy server before tick 0, then start in SAFE",
     )
     p.add_argument("--randomize", action="store_true", help="random dynamics per episode")

@@ -16,11 +16,6 @@ from pathlib import Path
 logger = logging.getLogger(__name__)
 
 
-def _env_int(name: str) -> int | None:
-    value = os.environ.get(name)
-    return int(value) if value else None
-
-
 def _train(args: argparse.Namespace) -> int:
     from trainer.config import get_config
     from trainer.train import train
@@ -114,7 +109,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="run directory (resumed when it holds last.pt)")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument(
-        "--samples", type=int, default=_env_int("DIFFUSELOCO_SAMPLES"), help="budget in samples"
+        "--samples",
+        type=int,
+        default=os.environ.get("DIFFUSELOCO_SAMPLES") or None,
+        help="budget in samples",
     )
     budget.add_argument("--epochs", type=float, default=None, help="budget in epochs")
     p.add_argument("--batch-size", dest="batch_size", type=int, default=None)
