@@ -26,13 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from protocol import go1
 from protocol.codec import decode
 from protocol.errors import ProtocolError
 from protocol.keys import KeySpace
 from protocol.messages import RobotState, Telemetry
 from protocol.session import ZenohConfig
-from protocol.spaces import CONTROL_DT, GOAL_FIELDS, STATE_LAYOUT
+from protocol.spaces import GOAL_FIELDS
 
 logger = logging.getLogger(__name__)
 
@@ -102,7 +101,7 @@ class EpisodeRecorder:
 
     def write(self, path: str | Path) -> dict[str, Any]:
         """Write everything recorded so far as a dataset at `path` (overwriting). Returns a summary."""
-        from sim.dataset import write_dataset
+        from sim.dataset import DatasetAttrs, write_dataset
         from sim.randomization import Dynamics
 
         episodes = self.episodes()
@@ -126,21 +125,13 @@ class EpisodeRecorder:
         }
         nominal = Dynamics.nominal().to_array()
         dynamics = np.tile(nominal, (len(episodes), 1))
-        attrs = {
-            "expert_names": names,
-            "stand_action": [float(x) for x in go1.HOME_POSE],
-            "pd_gains": dict(go1.NOMINAL_PD_GAINS),
-            "action_mode": "absolute",
-            "state_layout": [[name, size] for name, size in STATE_LAYOUT],
-            "goal_fields": list(GOAL_FIELDS),
-            "goal_ranges": goal_ranges,  # what was commanded while recording
-            "default_goal": dict(go1.DEFAULT_GOAL),
-            "control_dt": CONTROL_DT,
-            "format": "diffuseloco-replay-v1",
-            "source": "recorded",
-            "dynamics_known": False,
-            "robot_episodes": [[s.robot_id, s.episode, s.ticks[0]] for s in episodes],
-        }
+        attrs = DatasetAttrs.go1(
+            names,
+            goal_ranges,  # what was commanded while recording
+            source="recorded",
+            dynamics_known=False,
+            robot_episodes=[[s.robot_id, s.episode, s.ticks[0]] for s in episodes],
+        )
         write_dataset(path, data, lengths, ids, dynamics, Dynamics.field_names(), attrs)
         return {
             "out": str(path),

@@ -25,9 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from protocol import go1
-from protocol.spaces import CONTROL_DT, GOAL_FIELDS, STATE_LAYOUT
+from protocol.spaces import CONTROL_DT
 from sim import constants as consts
-from sim.dataset import DATA_KEYS, write_dataset
+from sim.dataset import DATA_KEYS, DatasetAttrs, write_dataset
 from sim.randomization import Dynamics, DynamicsRanges, sample_dynamics
 
 logger = logging.getLogger(__name__)
@@ -270,23 +270,14 @@ def _merge(cfg: CollectConfig, counts: list[int], goal_ranges) -> dict:
     union = None
     for name in cfg.experts:
         union = goal_ranges[name] if union is None else union.union(goal_ranges[name])
-    attrs = {
-        "expert_names": list(cfg.experts),
-        "state_layout": [[name, size] for name, size in STATE_LAYOUT],
-        "goal_fields": list(GOAL_FIELDS),
-        "action_mode": "absolute",
-        "stand_action": [float(x) for x in consts.HOME_POSE],
-        "pd_gains": dict(go1.NOMINAL_PD_GAINS),
-        "goal_ranges": union.as_dict(),
-        "expert_goal_ranges": {n: goal_ranges[n].as_dict() for n in cfg.experts},
-        "default_goal": dict(go1.DEFAULT_GOAL),
-        "fingerprint": cfg.fingerprint(),
-        # Experts may change inside an episode (after a stop): meta/episode_expert is the first.
-        "switch_at_stops": bool(cfg.switch_at_stops and cfg.stop_probability > 0),
-        "seed": cfg.seed,
-        "control_dt": CONTROL_DT,
-        "format": "diffuseloco-replay-v1",
-    }
+    attrs = DatasetAttrs.go1(
+        cfg.experts,
+        union.as_dict(),
+        expert_goal_ranges={n: goal_ranges[n].as_dict() for n in cfg.experts},
+        fingerprint=cfg.fingerprint(),
+        switch_at_stops=bool(cfg.switch_at_stops and cfg.stop_probability > 0),
+        seed=cfg.seed,
+    )
     write_dataset(
         cfg.out, data, lengths, experts, np.concatenate(dynamics), Dynamics.field_names(), attrs
     )

@@ -137,8 +137,8 @@ def export_lerobot(
     if out.exists():
         shutil.rmtree(out)
     (out / "meta" / "episodes" / "chunk-000").mkdir(parents=True)
-    experts = list(ds.attrs.get("expert_names") or [])
-    episode_expert = np.asarray(ds.root["meta/episode_expert"][...], dtype=np.int64)
+    experts = list(ds.meta.expert_names or [])
+    episode_expert = ds.episode_expert().astype(np.int64)
     names = [f"{experts[e]} gait" if e < len(experts) else f"expert {e}" for e in episode_expert]
     tasks = sorted(set(names))
     episode_task = np.array([tasks.index(n) for n in names], dtype=np.int64)

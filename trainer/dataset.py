@@ -1,9 +1,8 @@
 """The offline dataset (zarr replay buffer written by sim/) and the delayed-input window sampler.
 
-Layout (diffusion_policy replay buffer): `data/state` (N, 30) s_t measured at tick t,
-`data/action` (N, 12) a_t applied right after measuring s_t, `data/goal` (N, 3) g_t,
-`meta/episode_ends` (E,) exclusive cumulative ends; root attrs `stand_action` (a_{-1}),
-`goal_ranges`, `default_goal`, `pd_gains`, `fingerprint`, `expert_names`.
+The store is read through sim.dataset, which owns its layout: s_t (N, 30) measured at tick t,
+a_t (N, 12) applied right after measuring s_t, g_t (N, 3), the exclusive cumulative episode ends
+(E,), and the typed attrs (`DatasetAttrs`: stand_action a_{-1}, goal ranges, gains, fingerprint).
 
 Window for a target tick t of an episode (docs/architecture.md §4: the request sent right after
 measuring s_{t-1} carries tokens up to (s_{t-1}, a_{t-2}) and asks for a_t .. a_{t+n-1}):
@@ -19,8 +18,8 @@ with a different target. All windows are index arithmetic over arrays held in RA
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
-import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +29,8 @@ import numpy as np
 import torch
 
 from protocol.spaces import is_stop_goal
+from sim.dataset import DatasetAttrs
+from sim.dataset import LocomotionDataset as DatasetStore
 
 logger = logging.getLogger(__name__)
 
@@ -43,7 +44,7 @@ class LocomotionDataset:
     goals: np.ndarray  # (N, dg) float32
     episode_ends: np.ndarray  # (E,) int64, exclusive cumulative
     stand_action: np.ndarray  # (da,) float32, a_{-1}
-    attrs: dict[str, Any] = field(default_factory=dict)
+    meta: DatasetAttrs = field(default_factory=DatasetAttrs)
 
     def __post_init__(self) -> None:
         n = self.states.shape[0]
@@ -72,9 +73,14 @@ class LocomotionDataset:
         return np.concatenate([[0], self.episode_ends[:-1]]).astype(np.int64)
 
     @property
+    def attrs(self) -> dict[str, Any]:
+        """`meta` as the store's plain dict."""
+        return self.meta.to_attrs()
+
+    @property
     def fingerprint(self) -> str:
-        if self.attrs.get("fingerprint"):
-            return str(self.attrs["fingerprint"])
+        if self.meta.fingerprint:
+            return str(self.meta.fingerprint)
         h = hashlib.sha256()
         for arr in (self.episode_ends, self.states[:: max(1, len(self.states) // 1000)]):
             h.update(np.ascontiguousarray(arr).tobytes())
@@ -84,47 +90,41 @@ class LocomotionDataset:
         """Metadata the run dir and the checkpoint carry."""
         return {
             "fingerprint": self.fingerprint,
-            "goal_ranges": self.attrs.get("goal_ranges"),
-            "default_goal": self.attrs.get("default_goal"),
-            "pd_gains": self.attrs.get("pd_gains"),
-            "stand_action": self.attrs.get("stand_action") or self.stand_action.tolist(),
-            "expert_names": self.attrs.get("expert_names"),
+            "goal_ranges": self.meta.goal_ranges,
+            "default_goal": self.meta.default_goal,
+            "pd_gains": self.meta.pd_gains,
+            "stand_action": self.meta.stand_action or self.stand_action.tolist(),
+            "expert_names": self.meta.expert_names,
             "num_samples": int(self.states.shape[0]),
             "num_episodes": self.num_episodes,
         }
 
 
-def _jsonable(value: Any) -> Any:
-    return json.loads(json.dumps(value, default=lambda o: np.asarray(o).tolist()))
-
-
 def load_zarr(path: str | Path, experts: tuple[str, ...] | None = None) -> LocomotionDataset:
     """Read a replay-buffer zarr fully into RAM, optionally only the episodes of `experts`."""
-    import zarr
-
-    root = zarr.open_group(str(path), mode="r")
-    attrs = _jsonable(dict(root.attrs))
-    states = np.asarray(root["data/state"][:], dtype=np.float32)
-    actions = np.asarray(root["data/action"][:], dtype=np.float32)
-    goals = np.asarray(root["data/goal"][:], dtype=np.float32)
-    ends = np.asarray(root["meta/episode_ends"][:], dtype=np.int64)
-    if "stand_action" in attrs:
-        stand = np.asarray(attrs["stand_action"], dtype=np.float32)
+    store = DatasetStore(path)
+    meta = store.meta
+    states = store.array("state").astype(np.float32, copy=False)
+    actions = store.array("action").astype(np.float32, copy=False)
+    goals = store.array("goal").astype(np.float32, copy=False)
+    ends = store.episode_ends
+    if meta.stand_action is not None:
+        stand = np.asarray(meta.stand_action, dtype=np.float32)
     else:
         logger.warning("%s has no `stand_action` attribute; using the first action", path)
         stand = actions[0].copy()
     if experts is not None:
-        if attrs.get("switch_at_stops"):
+        if meta.switch_at_stops:
             raise ValueError(
                 f"{path} changes experts inside episodes (after stops), so its episodes cannot be "
                 "split by expert: collect the subset with `diffuseloco collect --experts` instead."
             )
-        names = list(attrs.get("expert_names") or [])
+        names = list(meta.expert_names or [])
         unknown = sorted(set(experts) - set(names))
         if unknown:
             raise ValueError(f"`experts` {unknown} are not in {path} (it holds {names}).")
         wanted = [names.index(e) for e in experts]
-        keep = np.isin(np.asarray(root["meta/episode_expert"][:]), wanted)
+        keep = np.isin(store.episode_expert(), wanted)
         if not keep.any():
             raise ValueError(f"{path} holds no episode of experts {list(experts)}.")
         starts = np.concatenate([[0], ends[:-1]])
@@ -133,26 +133,31 @@ def load_zarr(path: str | Path, experts: tuple[str, ...] | None = None) -> Locom
         )
         states, actions, goals = states[rows], actions[rows], goals[rows]
         ends = np.cumsum(ends[keep] - starts[keep]).astype(np.int64)
-        per_expert = attrs.get("expert_goal_ranges") or {}
+        per_expert = meta.expert_goal_ranges or {}
+        goal_ranges = meta.goal_ranges
         if all(e in per_expert for e in experts):
             # The goal ranges the checkpoint will enforce: the union over the chosen experts only.
-            attrs["goal_ranges"] = {
+            goal_ranges = {
                 field_name: [
                     min(per_expert[e][field_name][0] for e in experts),
                     max(per_expert[e][field_name][1] for e in experts),
                 ]
                 for field_name in per_expert[experts[0]]
             }
-        attrs["expert_names_selected"] = list(experts)
-        # The subset is a different dataset: its fingerprint says so.
-        attrs["fingerprint"] = f"{attrs.get('fingerprint', '')}:{'+'.join(experts)}"
+        meta = dataclasses.replace(
+            meta,
+            goal_ranges=goal_ranges,
+            expert_names_selected=list(experts),
+            # The subset is a different dataset: its fingerprint says so.
+            fingerprint=f"{meta.fingerprint or ''}:{'+'.join(experts)}",
+        )
     return LocomotionDataset(
         states=states,
         actions=actions,
         goals=goals,
         episode_ends=ends,
         stand_action=stand,
-        attrs=attrs,
+        meta=meta,
     )
 
 
