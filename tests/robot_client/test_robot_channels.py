@@ -113,6 +113,13 @@ def test_recorder_writes_a_readable_dataset(
     )
     assert ds.array("foot_contacts").shape == (60, 4) and ds.array("foot_contacts").any()
     assert ds.attrs["expert_names"] == ["robot:go1"] and ds.attrs["dynamics_known"] is False
+    # The keys the recorder wrote before the layout had one owner (format diffuseloco-replay-v1).
+    assert set(ds.attrs) == {
+        "expert_names", "stand_action", "pd_gains", "action_mode", "state_layout", "goal_fields",
+        "goal_ranges", "default_goal", "control_dt", "format", "source", "dynamics_known",
+        "robot_episodes",
+    }  # fmt: skip
+    assert ds.meta.robot_episodes[0][0] == "go1" and ds.meta.source == "recorded"
 
 
 def test_rides_out_a_server_outage_and_recovers(zenoh_listener, zenoh_connector) -> None:

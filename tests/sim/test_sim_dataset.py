@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 import zarr
 
+from protocol.spaces import STATE_LAYOUT
 from sim.collect import CollectConfig, collect
-from sim.dataset import LocomotionDataset
+from sim.dataset import DatasetAttrs, LocomotionDataset
 
 
 @pytest.fixture(scope="module")
@@ -67,6 +68,37 @@ def test_layout(tiny) -> None:
         for k in np.flatnonzero(np.diff(eid[sl])) + 1:
             assert stop[sl][k - 1] and not stop[sl][k]
     assert np.all(goals[:, 2] >= 0.25) and np.all(goals[:, 2] <= 0.30)
+
+
+# The root attrs of format diffuseloco-replay-v1 as `diffuseloco collect` wrote them before the
+# layout had one owner: the keys a dataset on disk carries.
+COLLECT_ATTRS = {
+    "expert_names", "state_layout", "goal_fields", "action_mode", "stand_action", "pd_gains",
+    "goal_ranges", "expert_goal_ranges", "default_goal", "fingerprint", "switch_at_stops", "seed",
+    "control_dt", "format",
+}  # fmt: skip
+
+
+def test_collected_attrs_keep_the_format_and_read_back_unchanged(tiny) -> None:
+    out, cfg = tiny
+    raw = dict(zarr.open_group(str(out), mode="r").attrs)
+    assert set(raw) == COLLECT_ATTRS and raw["format"] == "diffuseloco-replay-v1"
+    meta = LocomotionDataset(out).meta
+    assert meta.to_attrs() == raw and meta.extra == {}
+    assert meta.fingerprint == cfg.fingerprint() and meta.seed == cfg.seed
+    assert meta.state_layout == [[name, size] for name, size in STATE_LAYOUT]
+    from trainer.dataset import load_zarr
+
+    assert load_zarr(out).meta == meta
+
+
+def test_dataset_attrs_round_trip_keeps_unknown_and_absent_keys() -> None:
+    """A hand-made or older store: missing keys stay missing, keys the type does not name survive."""
+    raw = {"stand_action": np.zeros(2, np.float32), "pd_gains": {"kp": 40.0}, "note": [1, 2]}
+    meta = DatasetAttrs.from_attrs(raw)
+    assert meta.stand_action == [0.0, 0.0] and meta.expert_names is None
+    assert meta.extra == {"note": [1, 2]}
+    assert meta.to_attrs() == {"stand_action": [0.0, 0.0], "pd_gains": {"kp": 40.0}, "note": [1, 2]}
 
 
 def test_determinism_and_resume(tiny, tmp_path: Path) -> None:
