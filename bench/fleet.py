@@ -22,12 +22,10 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import subprocess
 import sys
 import tempfile
 import threading
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 if __package__ in (None, ""):
@@ -41,7 +39,7 @@ from bench._common import (  # noqa: E402
     markdown_table,
     write_json,
 )
-from robot_client.demo import free_port  # noqa: E402
+from server.process import ServerProcess, free_port  # noqa: E402
 
 logger = logging.getLogger("bench.fleet")
 RATE_HZ = 50.0
@@ -70,53 +68,28 @@ def shipped_checkpoint(path: str | None, workdir: Path) -> Path:
     raise FileNotFoundError("no checkpoint: pass --checkpoint")
 
 
-@dataclass
-class Server:
-    proc: subprocess.Popen
-    endpoint: str
-
-
 def start_server(
     checkpoint: Path, config: dict[str, float], workdir: Path, extra: tuple[str, ...] = ()
-) -> Server:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    exe = Path(sys.executable).with_name("diffuseloco")
-    cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "diffuseloco_cli.main"]
-    cmd += [
-        "serve",
+) -> ServerProcess:
+    """The server under one batching config; not waited for here: `drive` waits over Zenoh."""
+    args = (
         "--insecure-local",
-        "--checkpoint",
-        str(checkpoint.resolve()),
-        "--checkpoint-dir",
-        str(workdir / "ckpts"),
-        "--http-port",
-        "0",
-        "--zenoh-listen",
-        endpoint,
-        "--zenoh-prefix",
-        PREFIX,
-        "--max-batch",
-        str(int(config["max_batch"])),
-        "--max-wait-ms",
-        str(config["max_wait_ms"]),
-        "--workers",
-        str(int(config["workers"])),
-        "--queue-size",
-        "512",
+        "--zenoh-prefix", PREFIX,
+        "--max-batch", str(int(config["max_batch"])),
+        "--max-wait-ms", str(config["max_wait_ms"]),
+        "--workers", str(int(config["workers"])),
+        "--queue-size", "512",
         *extra,
-    ]
-    log = open(workdir / "server.log", "ab")  # noqa: SIM115 (closed with the process)
-    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-    return Server(proc, endpoint)
-
-
-def stop_server(server: Server) -> None:
-    server.proc.terminate()
-    try:
-        server.proc.wait(10)
-    except subprocess.TimeoutExpired:
-        server.proc.kill()
-        server.proc.wait(5)
+    )  # fmt: skip
+    server = ServerProcess(
+        checkpoint.resolve(),
+        workdir / "ckpts",
+        f"tcp/127.0.0.1:{free_port()}",
+        0,
+        args=args,
+        log_path=workdir / "server.log",
+    )
+    return server.start(ready_timeout=None)
 
 
 def make_requests(robots: int, history: int, seed: int = 0) -> list[tuple]:
@@ -337,7 +310,7 @@ def main(argv: list[str] | None = None) -> dict:
             server = start_server(checkpoint, CONFIGS[name], workdir, tuple(args.server_arg))
             try:
                 for robots in sizes:
-                    row = drive(server.endpoint, robots, args.duration, args.warmup, history)
+                    row = drive(server.zenoh_listen, robots, args.duration, args.warmup, history)
                     row = {"config": name, **CONFIGS[name], **row}
                     rows.append(row)
                     print(
@@ -346,7 +319,7 @@ def main(argv: list[str] | None = None) -> dict:
                         flush=True,
                     )
             finally:
-                stop_server(server)
+                server.stop(timeout=10.0)
         out = {
             "checkpoint": str(checkpoint),
             "checkpoint_graph": meta.get("inference_graph", "traced"),

@@ -69,7 +69,7 @@ def collection_speed(transitions: int) -> dict:
 def zenoh_overhead(checkpoint: Path, calls: int, workdir: Path) -> dict:
     import zenoh
 
-    from bench.fleet import CONFIGS, PREFIX, _wait_ready, make_requests, start_server, stop_server
+    from bench.fleet import CONFIGS, PREFIX, _wait_ready, make_requests, start_server
     from protocol import InferenceReply, InferenceRequest, KeySpace
     from protocol.codec import decode, encode
     from protocol.session import ZenohConfig, open_session
@@ -89,7 +89,7 @@ def zenoh_overhead(checkpoint: Path, calls: int, workdir: Path) -> dict:
     remote, server_infer = [], []
     try:
         keys = KeySpace(PREFIX)
-        with open_session(ZenohConfig(mode="peer", connect=(server.endpoint,))) as session:
+        with open_session(ZenohConfig(mode="peer", connect=(server.zenoh_listen,))) as session:
             _wait_ready(session, keys, (states, actions, goals), engine.history)
             querier = session.declare_querier(
                 keys.infer("bench-0"), target=zenoh.QueryTarget.BEST_MATCHING
@@ -106,7 +106,7 @@ def zenoh_overhead(checkpoint: Path, calls: int, workdir: Path) -> dict:
                     server_infer.append(reply.infer_ms / 1e3)
             querier.undeclare()
     finally:
-        stop_server(server)
+        server.stop(timeout=10.0)
     loc, rem, srv = summarize_ms(local), summarize_ms(remote), summarize_ms(server_infer)
     return {
         "checkpoint": str(checkpoint),

@@ -24,8 +24,8 @@ import zenoh
 from protocol import InferenceRequest, KeySpace, encode
 from protocol.messages import Telemetry
 from protocol.session import ZenohConfig, open_session
-from robot_client.demo import free_port
 from server.config import ServerSettings
+from server.process import free_port
 from server.runner import start_server
 
 KEYS = KeySpace()

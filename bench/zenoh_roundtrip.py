@@ -19,7 +19,7 @@ import numpy as np
 
 from protocol import InferenceReply, InferenceRequest, KeySpace, decode, encode
 from protocol.session import ZenohConfig, open_session
-from robot_client.demo import free_port
+from server.process import free_port
 
 
 def _responder(endpoint: str, ready: mp.Event, stop: mp.Event) -> None:

@@ -15,23 +15,18 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import secrets
 import shutil
-import signal
-import socket
-import subprocess
 import sys
 import tempfile
 import threading
-import time
 import urllib.error
-import urllib.request
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from protocol import go1
+from server.process import ServerProcess, free_port, http_json, port_free
 
 logger = logging.getLogger(__name__)
 
@@ -87,92 +82,6 @@ def stage_checkpoints(checkpoint: Path, directory: Path) -> list[str]:
     return sorted(sources)
 
 
-def port_free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        try:
-            sock.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-        return True
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def _http(method: str, url: str, token: str | None = None, body: Any = None) -> tuple[int, Any]:
-    data = None if body is None else json.dumps(body).encode()
-    req = urllib.request.Request(url, data=data, method=method)
-    req.add_header("Content-Type", "application/json")
-    if token:
-        req.add_header("Authorization", f"Bearer {token}")
-    try:
-        with urllib.request.urlopen(req, timeout=5.0) as resp:
-            return resp.status, json.loads(resp.read() or b"null")
-    except urllib.error.HTTPError as exc:
-        return exc.code, json.loads(exc.read() or b"null")
-
-
-def start_server_process(
-    checkpoint: Path, http_port: int, zenoh_endpoint: str, token: str, checkpoint_dir: str
-) -> subprocess.Popen:
-    """`diffuseloco serve` as a child process with the token in its environment."""
-    env = dict(os.environ, DIFFUSELOCO_API_TOKEN=token)
-    cmd = [
-        sys.executable,
-        "-m",
-        "diffuseloco_cli.main",
-        "--log-level",
-        "WARNING",
-        "serve",
-        "--checkpoint",
-        str(checkpoint),
-        "--checkpoint-dir",
-        checkpoint_dir,
-        "--http-host",
-        "127.0.0.1",
-        "--http-port",
-        str(http_port),
-        "--zenoh-listen",
-        zenoh_endpoint,
-        "--server-id",
-        "demo-server",
-    ]
-    return subprocess.Popen(cmd, env=env)
-
-
-def wait_ready(
-    url: str, proc: subprocess.Popen, timeout: float = READY_TIMEOUT_S
-) -> dict[str, Any]:
-    """Poll `GET /ready` until 200; returns `GET /status`. RuntimeError if the server dies or stalls."""
-    deadline = time.monotonic() + timeout
-    last: Any = None
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise RuntimeError(f"the server exited with code {proc.returncode} before it was ready")
-        try:
-            code, last = _http("GET", f"{url}/ready")
-            if code == 200:
-                return _http("GET", f"{url}/status")[1]
-        except (urllib.error.URLError, ConnectionError, TimeoutError):
-            pass
-        time.sleep(0.25)
-    raise RuntimeError(f"the server was not ready after {timeout:.0f} s: {last}")
-
-
-def stop_process(proc: subprocess.Popen, timeout: float = 15.0) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            logger.warning("server did not stop in %.0f s; killing it", timeout)
-            proc.kill()
-            proc.wait()
-
-
 def _first_goal(metadata: dict[str, Any], vx: float) -> dict[str, float]:
     ranges = metadata.get("goal_ranges") or {}
     default = metadata.get("default_goal") or {}
@@ -210,10 +119,10 @@ def run_demo(config: DemoConfig) -> int:
     stop = stop_on_signals()
     with tempfile.TemporaryDirectory(prefix="diffuseloco-demo-") as ckpt_dir:
         stage_checkpoints(checkpoint, Path(ckpt_dir))
-        proc = start_server_process(checkpoint, http_port, endpoint, token, ckpt_dir)
+        server = ServerProcess.loopback(checkpoint, ckpt_dir, token, http_port, zenoh_port)
         try:
             print(f"starting the server with {checkpoint.name} ...", flush=True)
-            status = wait_ready(url, proc)
+            status = server.start(ready_timeout=None).wait_ready(READY_TIMEOUT_S)
             active = status.get("active_checkpoint") or {}
             metadata = active.get("metadata") or {}
             default = metadata.get("default_goal") or {}
@@ -241,7 +150,7 @@ def run_demo(config: DemoConfig) -> int:
             print(f"diffuseloco demo: {exc}", file=sys.stderr)
             return 1
         finally:
-            stop_process(proc)
+            server.stop()
     return 0
 
 
@@ -251,7 +160,7 @@ def _send_first_goal(
     if stop.wait(1.0) or goal["vx"] == 0.0:
         return  # stand for a second first, so the start is visible in telemetry
     try:
-        code, body = _http("PUT", f"{url}/robots/{robot_id}/goal", token, goal)
+        code, body = http_json("PUT", f"{url}/robots/{robot_id}/goal", token, goal)
     except (urllib.error.URLError, ConnectionError, TimeoutError) as exc:
         logger.warning("could not set the first goal: %s", exc)
         return

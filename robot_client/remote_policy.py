@@ -116,22 +116,18 @@ def served_checkpoint(path: str, ready_timeout: float = 120.0) -> Iterator[Remot
     from pathlib import Path
 
     from protocol.session import ZenohConfig, open_session
-    from robot_client.demo import free_port, start_server_process, stop_process, wait_ready
+    from server.process import ServerProcess
 
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    http_port = free_port()
     with tempfile.TemporaryDirectory(prefix="diffuseloco-eval-") as ckpt_dir:
-        proc = start_server_process(
-            Path(path), http_port, endpoint, secrets.token_urlsafe(24), ckpt_dir
-        )
+        server = ServerProcess.loopback(Path(path), ckpt_dir, secrets.token_urlsafe(24))
         try:
-            status = wait_ready(f"http://127.0.0.1:{http_port}", proc, timeout=ready_timeout)
-            meta = status["active_checkpoint"]["metadata"]
-            with open_session(ZenohConfig(mode="peer", connect=(endpoint,))) as session:
+            server.start(ready_timeout=ready_timeout)
+            meta = server.status["active_checkpoint"]["metadata"]
+            with open_session(ZenohConfig(mode="peer", connect=(server.zenoh_listen,))) as session:
                 policy = RemotePolicy(
                     session, KeySpace(), history=int(meta["history"]), horizon=int(meta["horizon"])
                 )
                 policy.wait_until_served(timeout=30.0)
                 yield policy
         finally:
-            stop_process(proc)
+            server.stop()

@@ -27,8 +27,8 @@ from typing import Any
 
 from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
-from robot_client.demo import _http, free_port, start_server_process, stop_process, wait_ready
 from robot_client.loop import RobotClient
+from server.process import ServerProcess, http_json
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "checkpoints" / "go1_walk.onnx"
@@ -50,19 +50,13 @@ def longest_fallback(modes: list[str]) -> int:
 def one_trial(
     checkpoint: Path, vx: float, seed: int, args: argparse.Namespace, work: Path
 ) -> dict[str, Any]:
-    http_port, endpoint, token = free_port(), f"tcp/127.0.0.1:{free_port()}", secrets.token_hex(8)
-    url = f"http://127.0.0.1:{http_port}"
-
-    def start() -> Any:
-        proc = start_server_process(checkpoint, http_port, endpoint, token, str(work))
-        return proc, wait_ready(url, proc, timeout=120.0)
-
-    proc, status = start()
-    meta = status["active_checkpoint"]["metadata"]
+    token = secrets.token_hex(8)
+    server = ServerProcess.loopback(checkpoint, work, token).start(ready_timeout=120.0)
+    meta = server.status["active_checkpoint"]["metadata"]
     height = float(meta["default_goal"]["height"])
     config = RobotClientConfig(
         robot_id="go1-fault",
-        zenoh=ZenohConfig(connect=(endpoint,)),
+        zenoh=ZenohConfig(connect=(server.zenoh_listen,)),
         history=int(meta["history"]),
         default_goal=(0.0, 0.0, height),
         startup_wait=30.0,
@@ -74,21 +68,22 @@ def one_trial(
     try:
         with RobotClient(config) as client:
             goal = {"vx": vx, "yaw_rate": 0.0, "height": height}
-            code, body = _http("PUT", f"{url}/robots/go1-fault/goal", token=token, body=goal)
+            code, body = http_json(
+                "PUT", f"{server.url}/robots/go1-fault/goal", token=token, body=goal
+            )
             if code != 200:
                 raise RuntimeError(f"goal refused: {code} {body}")
             runner = threading.Thread(target=lambda: result.update(s=client.run(args.duration)))
             runner.start()
             time.sleep(args.kill_at)
-            proc.kill()
-            proc.wait()
+            server.kill()
             time.sleep(args.down)
             restart_began = time.monotonic()
-            proc, _ = start()
+            server.start(ready_timeout=120.0)
             restart_s = time.monotonic() - restart_began
             runner.join(timeout=args.duration + 120.0)
     finally:
-        stop_process(proc)
+        server.stop()
     summary = result["s"]
     modes = [r.mode for r in summary.records]
     return {

@@ -18,7 +18,6 @@ during it and answered DEADLINE_EXPIRED was the machine's doing, not the server'
 from __future__ import annotations
 
 import argparse
-import contextlib
 import gc
 import itertools
 import json
@@ -34,23 +33,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-import httpx
-
 from protocol import KeySpace
 from protocol.session import ZenohConfig, open_session
+from server.process import ServerProcess, free_port
 from tests.reliability.support import RequestStream, percentiles, run_paced, wait_for_server
 
 logger = logging.getLogger("soak")
 REPO = Path(__file__).resolve().parents[1]
 TOKEN = "soak-token-0123456789"
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def rss_mb(pid: int) -> float:
@@ -59,28 +49,6 @@ def rss_mb(pid: int) -> float:
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024.0
     return float("nan")
-
-
-def start_server(ckpt_dir: Path, endpoint: str, http_port: int, log: Path, extra: list[str]) -> Any:
-    args = [
-        sys.executable, "-m", "diffuseloco_cli.main", "serve",
-        "--checkpoint-dir", str(ckpt_dir), "--checkpoint", "soak.onnx",
-        "--http-port", str(http_port), "--zenoh-listen", endpoint, "--server-id", "srv-soak",
-        *extra,
-    ]  # fmt: skip
-    env = {**os.environ, "DIFFUSELOCO_API_TOKEN": TOKEN}
-    with log.open("ab") as out:
-        proc = subprocess.Popen(args, cwd=REPO, env=env, stdout=out, stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise RuntimeError(f"server exited with {proc.returncode}; see {log}")
-        with contextlib.suppress(httpx.HTTPError):
-            if httpx.get(f"http://127.0.0.1:{http_port}/ready", timeout=1).status_code == 200:
-                return proc
-        time.sleep(0.2)
-    proc.kill()
-    raise TimeoutError(f"server not ready; see {log}")
 
 
 def window_row(streams: list[RequestStream], pid: int, started: float) -> dict[str, Any]:
@@ -216,9 +184,11 @@ def soak(args: argparse.Namespace) -> dict[str, Any]:
         from trainer.export import export_random_checkpoint
 
         export_random_checkpoint(ckpt_dir / "soak.onnx", config="tiny")
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
-    log = work / "server.log"
-    server = start_server(ckpt_dir, endpoint, _free_port(), log, args.server_arg)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    server = ServerProcess(
+        "soak.onnx", ckpt_dir, endpoint, free_port(), token=TOKEN, server_id="srv-soak",
+        args=tuple(args.server_arg), log_path=work / "server.log",
+    ).start(ready_timeout=120.0)  # fmt: skip
     probes = start_stall_probes(work) if args.stall_probe else {}
     rows: list[dict[str, Any]] = []
     if args.generator_nice:
@@ -252,7 +222,7 @@ def soak(args: argparse.Namespace) -> dict[str, Any]:
             end = started + args.minutes * 60.0
             while time.monotonic() < end:
                 time.sleep(min(args.window, max(0.0, end - time.monotonic())))
-                rows.append(window_row(streams, server.pid, started))
+                rows.append(window_row(streams, server.proc.pid, started))
                 print(format_table(rows[-1:]).splitlines()[-1], flush=True)
                 if rows[-1]["slow_ok"]["count"] or rows[-1]["error_samples"]:
                     print(f"        slow OK: {rows[-1]['slow_ok']}", flush=True)
@@ -263,16 +233,12 @@ def soak(args: argparse.Namespace) -> dict[str, Any]:
                 sender.join(timeout=5.0)
             for stream in streams:
                 stream.stop()
-            rows.append(window_row(streams, server.pid, started))  # stragglers
-        alive = server.poll() is None
+            rows.append(window_row(streams, server.proc.pid, started))  # stragglers
+        alive = server.proc.poll() is None
     finally:
         gc.enable()
         stalls = stop_stall_probes(probes)
-        server.send_signal(signal.SIGTERM)
-        try:
-            server.wait(20)
-        except subprocess.TimeoutExpired:
-            server.kill()
+        server.stop(timeout=20.0)
     all_lat = [v for r in rows for v in r.pop("_latencies")]
     total = {
         k: sum(r[k] for r in rows)
@@ -314,7 +280,7 @@ def soak(args: argparse.Namespace) -> dict[str, Any]:
         "passed_strict": all(checks.values()) and not errors,  # no error replies at all
         "machine_stalls": machine_stalls,
         "windows": rows,
-        "server_log": str(log),
+        "server_log": str(server.log_path),
     }
     print()
     print(format_table(rows))

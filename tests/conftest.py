@@ -5,18 +5,13 @@ from __future__ import annotations
 import pytest
 
 from protocol.session import ZenohConfig
-from robot_client.demo import free_port
-
-
-def free_tcp_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on right now."""
-    return free_port()
+from server.process import free_port
 
 
 @pytest.fixture
 def zenoh_endpoint() -> str:
     """A fresh loopback TCP endpoint for one test's Zenoh network."""
-    return f"tcp/127.0.0.1:{free_tcp_port()}"
+    return f"tcp/127.0.0.1:{free_port()}"
 
 
 @pytest.fixture

@@ -17,8 +17,8 @@ from typing import Any
 import pytest
 
 from protocol.session import ZenohConfig, open_session
-from robot_client.demo import free_port
 from scripts.compose_smoke_watch import Sample, judge
+from server.process import free_port
 
 REPO = Path(__file__).resolve().parents[2]
 STAND_IN = REPO / "deploy" / "stand-ins" / "zenoh-router"

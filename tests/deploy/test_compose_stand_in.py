@@ -33,7 +33,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
 
 COMPOSE_ROUTER_ENDPOINT = "tcp/router:7447"
 STARTUP_S = 90.0
-from robot_client.demo import free_port  # noqa: E402
+from server.process import free_port  # noqa: E402
 
 GOAL = {"vx": 0.5, "yaw_rate": 0.0, "height": 0.27}
 

@@ -11,8 +11,8 @@ import numpy as np
 
 from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
-from robot_client.demo import _http
 from robot_client.loop import RobotClient
+from server.process import http_json
 
 CONTROL_DT = 0.02
 
@@ -21,7 +21,7 @@ def _robot_config(server, **overrides) -> RobotClientConfig:
     meta = server.status["active_checkpoint"]["metadata"]
     fields = dict(
         robot_id="go1-e2e",
-        zenoh=ZenohConfig(connect=(server.endpoint,)),
+        zenoh=ZenohConfig(connect=(server.zenoh_listen,)),
         history=int(meta["history"]),
         default_goal=(0.0, 0.0, float(meta["default_goal"]["height"])),
         startup_wait=30.0,
@@ -34,7 +34,9 @@ def _robot_config(server, **overrides) -> RobotClientConfig:
 def _set_goal(server, robot_id: str, client: RobotClient, vx: float) -> None:
     meta = server.status["active_checkpoint"]["metadata"]
     goal = {"vx": vx, "yaw_rate": 0.0, "height": float(meta["default_goal"]["height"])}
-    code, body = _http("PUT", f"{server.url}/robots/{robot_id}/goal", token=server.token, body=goal)
+    code, body = http_json(
+        "PUT", f"{server.url}/robots/{robot_id}/goal", token=server.token, body=goal
+    )
     assert code == 200, body
     deadline = time.monotonic() + 10.0
     while client.transport.goals.get() is None and time.monotonic() < deadline:
@@ -66,7 +68,9 @@ def test_server_killed_for_a_second_then_restarted(shipped_server) -> None:
         time.sleep(4.0)
         shipped_server.kill()
         time.sleep(1.0)
-        shipped_server.start()  # same directory and ports: the same active checkpoint
+        shipped_server.start(
+            ready_timeout=120.0
+        )  # same directory and ports: the same active checkpoint
         runner.join(timeout=120.0)
     summary = result["s"]
     modes = [r.mode for r in summary.records]

@@ -4,21 +4,15 @@ loopback, robot-side Zenoh sessions, and the report that collects the README num
 from __future__ import annotations
 
 import contextlib
-import os
 import shutil
-import signal
-import subprocess
-import sys
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-import httpx
 import pytest
 
 from protocol.session import ZenohConfig, open_session
-from tests.conftest import free_tcp_port
+from server.process import ServerProcess, free_port
 from tests.reliability.support import Report
 
 TOKEN = "rel-token-7f3a9c2e51b84d06"  # distinctive, so a grep of logs and bodies finds any leak
@@ -104,76 +98,23 @@ def auth(token: str = TOKEN) -> dict[str, str]:
     return {"Authorization": f"Bearer {token}"}
 
 
-class ServerProcess:
-    """`diffuseloco serve` as a child process (what a deployment runs), logs to a file."""
-
-    def __init__(self, ckpt_dir: Path, zenoh_listen: str, log_path: Path, **flags: Any) -> None:
-        self.ckpt_dir, self.zenoh_listen, self.log_path = ckpt_dir, zenoh_listen, log_path
-        self.http_port = flags.pop("http_port", None) or free_tcp_port()
-        self.flags = flags
-        self.proc: subprocess.Popen[bytes] | None = None
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.http_port}"
-
-    def start(self, wait: float = 90.0) -> ServerProcess:
-        args = [
-            sys.executable,
-            "-m",
-            "diffuseloco_cli.main",
-            "--log-level",
-            "DEBUG",
-            "serve",
-            "--checkpoint-dir",
-            str(self.ckpt_dir),
-            "--checkpoint",
-            "a.onnx",
-            "--http-port",
-            str(self.http_port),
-            "--zenoh-listen",
-            self.zenoh_listen,
-            "--server-id",
-            "srv-proc",
-        ]
-        for name, value in self.flags.items():
-            args += [f"--{name.replace('_', '-')}", str(value)]
-        env = {
-            **os.environ,
-            "DIFFUSELOCO_API_TOKEN": TOKEN,
-            "DIFFUSELOCO_WARMUP_RUNS": "1",
-            "PYTHONUNBUFFERED": "1",
-        }
-        log = self.log_path.open("ab")
-        self.proc = subprocess.Popen(args, cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT)
-        log.close()
-        deadline = time.monotonic() + wait
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                raise RuntimeError(
-                    f"server exited with {self.proc.returncode}: {self.log()[-2000:]}"
-                )
-            with contextlib.suppress(httpx.HTTPError):
-                if httpx.get(f"{self.url}/ready", timeout=1.0).status_code == 200:
-                    return self
-            time.sleep(0.2)
-        raise TimeoutError(f"server not ready in {wait} s: {self.log()[-2000:]}")
-
-    def kill(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGKILL)
-            self.proc.wait(10)
-
-    def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(15)
-            except subprocess.TimeoutExpired:
-                self.kill()
-
-    def log(self) -> str:
-        return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+def serve_process(ckpt_dir: Path, zenoh_listen: str, log_path: Path, **flags: Any) -> ServerProcess:
+    """`diffuseloco serve` as a child process (what a deployment runs) on `a.onnx`, at DEBUG, logs
+    to a file; `flags` become `--name value` options (`http_port` defaults to a free port)."""
+    http_port = flags.pop("http_port", None) or free_port()
+    args = [a for name, value in flags.items() for a in (f"--{name.replace('_', '-')}", str(value))]
+    return ServerProcess(
+        "a.onnx",
+        ckpt_dir,
+        zenoh_listen,
+        http_port,
+        token=TOKEN,
+        server_id="srv-proc",
+        log_level="DEBUG",
+        args=tuple(args),
+        env={"DIFFUSELOCO_WARMUP_RUNS": "1"},
+        log_path=log_path,
+    )
 
 
 @pytest.fixture
@@ -182,7 +123,7 @@ def server_process(ckpt_dir: Path, zenoh_endpoint: str, tmp_path: Path) -> Itera
     made: list[ServerProcess] = []
 
     def make(**flags: Any) -> ServerProcess:
-        proc = ServerProcess(ckpt_dir, zenoh_endpoint, tmp_path / "server.log", **flags)
+        proc = serve_process(ckpt_dir, zenoh_endpoint, tmp_path / "server.log", **flags)
         made.append(proc)
         return proc
 

@@ -36,8 +36,8 @@ from protocol.codec import MAX_PAYLOAD_BYTES
 from protocol.messages import Telemetry
 from protocol.session import ZenohConfig, open_session
 from robot_client.plan_buffer import Plan, PlanBuffer, Verdict
-from tests.conftest import free_tcp_port
-from tests.reliability.conftest import ServerProcess
+from server.process import ServerProcess, free_port
+from tests.reliability.conftest import serve_process
 from tests.reliability.stream_process import StreamProcess
 from tests.reliability.support import (
     make_request,
@@ -138,8 +138,8 @@ def live(
     directory = tmp_path_factory.mktemp("fuzz-ckpts")
     for path in tiny_checkpoints:
         shutil.copy(path, directory / path.name)
-    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    server = ServerProcess(directory, endpoint, directory / "server.log").start()
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    server = serve_process(directory, endpoint, directory / "server.log").start()
     stream = None
     try:
         with open_session(ZenohConfig(mode="peer", connect=(endpoint,))) as session:

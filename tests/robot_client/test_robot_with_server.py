@@ -14,8 +14,8 @@ import pytest
 
 from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
-from robot_client.demo import _http
 from robot_client.loop import RobotClient
+from server.process import http_json
 from tests.server import onnx_models
 
 
@@ -46,7 +46,7 @@ def test_lockstep_against_the_real_server(server, zenoh_endpoint) -> None:
         startup_wait=5.0,
     )
     with RobotClient(config) as client:
-        code, body = _http(
+        code, body = http_json(
             "PUT",
             f"{server.http_url}/robots/go1/goal",
             body={"vx": 0.3, "yaw_rate": 0.1, "height": 0.27},

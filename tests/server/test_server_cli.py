@@ -15,7 +15,7 @@ import pytest
 from pydantic import ValidationError
 
 from server.config import ServerSettings
-from tests.conftest import free_tcp_port
+from server.process import free_port
 
 CLI = [sys.executable, "-m", "diffuseloco_cli.main", "serve"]
 REPO = Path(__file__).resolve().parents[2]
@@ -41,7 +41,7 @@ def test_refuses_to_start_without_token(ckpt_dir: Path) -> None:
 
 
 def test_serves_and_stops_on_sigterm(ckpt_dir: Path) -> None:
-    port = free_tcp_port()
+    port = free_port()
     token = "cli-secret-token-42"
     proc = subprocess.Popen(
         [
@@ -53,7 +53,7 @@ def test_serves_and_stops_on_sigterm(ckpt_dir: Path) -> None:
             "--http-port",
             str(port),
             "--zenoh-listen",
-            f"tcp/127.0.0.1:{free_tcp_port()}",
+            f"tcp/127.0.0.1:{free_port()}",
             "--server-id",
             "cli-srv",
         ],

@@ -14,8 +14,8 @@ import pytest
 from protocol import ErrorCode, ErrorReply, Goal, InferenceReply, KeySpace, encode
 from protocol.session import ZenohConfig, open_session
 from server.engine import NoiseSource
+from server.process import free_port
 from server.runner import RunningServer
-from tests.conftest import free_tcp_port
 from tests.server.conftest import ask, make_request, parse, send, wait_for_server
 
 KEYS = KeySpace()
@@ -133,7 +133,7 @@ def test_concurrent_requests_are_batched_with_per_robot_noise(
 def test_two_replicas_answer_each_request_exactly_once(
     server_factory: Callable[..., RunningServer],
 ) -> None:
-    endpoints = [f"tcp/127.0.0.1:{free_tcp_port()}" for _ in range(2)]
+    endpoints = [f"tcp/127.0.0.1:{free_port()}" for _ in range(2)]
     servers = [
         server_factory(zenoh_listen=ep, server_id=f"srv-{i}") for i, ep in enumerate(endpoints)
     ]
