@@ -122,7 +122,7 @@ def run_demo(config: DemoConfig) -> int:
         server = ServerProcess.loopback(checkpoint, ckpt_dir, token, http_port, zenoh_port)
         try:
             print(f"starting the server with {checkpoint.name} ...", flush=True)
-            status = server.start(ready_timeout=None).wait_ready(READY_TIMEOUT_S)
+            status = server.start(ready_timeout=READY_TIMEOUT_S).status
             active = status.get("active_checkpoint") or {}
             metadata = active.get("metadata") or {}
             default = metadata.get("default_goal") or {}
