@@ -9,7 +9,7 @@ import numpy as np
 from sim.evaluation.metrics import classify_gait
 
 WINDOW_TICKS = 50  # 1 s at 50 Hz: the window the transitions suite classifies gaits over
-EVERY_TICKS = 25  # twice a second: a classification costs ~8 ms of Python, a gait lasts seconds
+EVERY_TICKS = 25  # twice a second: a classification costs ~1 ms of numpy on the control thread, a gait lasts seconds
 
 
 class GaitMonitor:

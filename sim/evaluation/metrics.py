@@ -70,13 +70,23 @@ def _lagged_corr(a: np.ndarray, b: np.ndarray, lag: int) -> float:
     return float(np.mean((a - a.mean()) * (b - b.mean())) / (sa * sb))
 
 
+def _lagged_autocorr(legs: np.ndarray, lag: int) -> np.ndarray:
+    """`_lagged_corr(x, x, lag)` for every row x of `legs` (legs, T) at once, lag > 0: the same
+    reductions along each contiguous row, so the same values, without a Python call per leg."""
+    a, b = legs[:, :-lag], legs[:, lag:]
+    sa, sb = a.std(axis=1), b.std(axis=1)
+    cov = np.mean((a - a.mean(axis=1, keepdims=True)) * (b - b.mean(axis=1, keepdims=True)), axis=1)
+    ok = (sa >= 1e-9) & (sb >= 1e-9) & (a.shape[1] >= 2)
+    return np.where(ok, cov / np.where(ok, sa * sb, 1.0), 0.0)
+
+
 def stride_period(contacts: np.ndarray, lags: tuple[int, int] = (5, 30)) -> int:
     """Dominant stride period in ticks: the lag maximizing the feet's mean autocorrelation."""
-    c = np.asarray(contacts, dtype=np.float64)
-    candidates = range(lags[0], min(lags[1], len(c) // 2) + 1)
+    legs = np.ascontiguousarray(np.asarray(contacts, dtype=np.float64).T)  # (4, T): rows contiguous
+    candidates = range(lags[0], min(lags[1], legs.shape[1] // 2) + 1)
     if not candidates:
         return lags[0]
-    auto = [np.mean([_lagged_corr(c[:, k], c[:, k], lag) for k in range(4)]) for lag in candidates]
+    auto = [np.mean(_lagged_autocorr(legs, lag)) for lag in candidates]
     return int(list(candidates)[int(np.argmax(auto))])
 
 
