@@ -26,6 +26,10 @@ def _collect(args: argparse.Namespace) -> int:
         kwargs["episode_time"] = (lo, hi)
     if args.stop_probability is not None:
         kwargs["stop_probability"] = args.stop_probability
+    if args.action_noise is not None:
+        from sim.randomization import DynamicsRanges
+
+        kwargs["ranges"] = DynamicsRanges(action_noise_probability=args.action_noise)
     cfg = CollectConfig(
         out=args.out, transitions=args.transitions, workers=args.workers, seed=args.seed, **kwargs
     )
@@ -101,6 +105,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=None,
         help="share of goal segments that are stops (default 0.2); 0: never stop",
+    )
+    p.add_argument(
+        "--action-noise",
+        type=float,
+        default=None,
+        help="share of episodes whose applied joint targets get time-correlated noise (std "
+        "0.02-0.08 rad, not recorded in the actions) so the data shows recoveries (default 0)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_collect)

@@ -87,6 +87,10 @@ class CollectConfig:
         blob = dataclasses.asdict(self)
         blob.pop("out")
         blob.pop("workers")
+        if not self.ranges.action_noise_probability:
+            # Datasets collected before action noise existed keep their fingerprint.
+            for key in ("action_noise_probability", "action_noise_std"):
+                blob["ranges"].pop(key)
         blob["gaits"] = {n: dataclasses.asdict(GAITS[n]) for n in self.experts}
         blob["goal_ranges"] = {n: GOAL_RANGES[n].as_dict() for n in self.experts}
         blob["feedback_gains"] = dataclasses.asdict(FeedbackGains())

@@ -19,7 +19,7 @@ import numpy as np
 from protocol.spaces import ACTION_DIM, CONTROL_DT, SIM_DT, STATE_DIM
 from sim import constants as consts
 from sim.pd import interpolated_targets, pd_torque
-from sim.randomization import Dynamics
+from sim.randomization import ACTION_NOISE_TIME_CONSTANT, Dynamics, ou_noise_step
 
 STAND_ACTION: np.ndarray = np.array(consts.HOME_POSE, dtype=np.float64)
 STAND_ACTION.setflags(write=False)
@@ -150,6 +150,7 @@ class Go1Env:
         self.peak_torque = np.zeros(ACTION_DIM)
         self.tick = 0
         self._next_kick_tick = -1
+        self._action_noise = np.zeros(ACTION_DIM)
 
     # ----------------------------------------------------------------- episode
     def reset(self, seed: int | None = None, dynamics: Dynamics | None = None) -> Observation:
@@ -167,6 +168,12 @@ class Go1Env:
         self.tick = 0
         d = self.dynamics
         self._next_kick_tick = self._draw_kick_tick(0) if d.kick_interval > 0 else -1
+        # Drawn only when enabled, so episodes without it keep the random stream they had.
+        self._action_noise = (
+            d.action_noise_std * self._rng.standard_normal(ACTION_DIM)
+            if d.action_noise_std > 0
+            else np.zeros(ACTION_DIM)
+        )
         return self._observe()
 
     def step(self, action: np.ndarray) -> Observation:
@@ -177,6 +184,12 @@ class Go1Env:
         if self.tick == self._next_kick_tick:
             self._kick()
             self._next_kick_tick = self._draw_kick_tick(self.tick)
+        if self.dynamics.action_noise_std > 0:
+            decay = float(np.exp(-self.config.control_dt / ACTION_NOISE_TIME_CONSTANT))
+            self._action_noise = ou_noise_step(
+                self._action_noise, self.dynamics.action_noise_std, decay, self._rng
+            )
+            action = action + self._action_noise
         self._advance(action)
         self.tick += 1
         return self._observe()

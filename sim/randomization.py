@@ -1,5 +1,6 @@
 """Per-episode dynamics randomization: gains, payload, friction, joint damping, armature, joint
-friction loss, contact softness, base-velocity kicks, sensor noise.
+friction loss, contact softness, base-velocity kicks, sensor noise, and (for data collection)
+noise on the applied joint targets.
 
 Joint and contact parameters are scales of the MJCF's own values, so the same draw perturbs any Go1
 description (`diffuseloco eval --model MJCF`) around its nominal robot.
@@ -33,6 +34,10 @@ class Dynamics:
     noise_joint_vel: float = 0.0  # rad/s
     noise_gravity: float = 0.0  # unit, projected gravity
     noise_gyro: float = 0.0  # rad/s
+    # rad, stationary std of a time-correlated perturbation added to the joint targets the plant
+    # receives (not to the recorded action): the expert then acts from states off its own
+    # trajectory, so the data shows how it recovers (noise injection, as in DART).
+    action_noise_std: float = 0.0
 
     def __post_init__(self) -> None:
         for field in (
@@ -107,6 +112,10 @@ class DynamicsRanges:
     noise_joint_vel: float = 0.1
     noise_gravity: float = 0.02
     noise_gyro: float = 0.05
+    # Share of episodes whose joint targets get `action_noise_std` noise; 0 (the default, and the
+    # evaluation's) draws nothing, so datasets collected without it keep their random streams.
+    action_noise_probability: float = 0.0
+    action_noise_std: tuple[float, float] = (0.02, 0.08)
 
     def __post_init__(self) -> None:
         for name in (
@@ -119,18 +128,27 @@ class DynamicsRanges:
             "contact_timeconst_scale",
             "kick_interval",
             "kick_speed",
+            "action_noise_std",
         ):
             lo, hi = getattr(self, name)
             if not lo <= hi:
                 raise ValueError(f"`{name}` must be (lo, hi) with lo <= hi. Got {(lo, hi)}.")
         if not 0.0 <= self.kick_probability <= 1.0:
             raise ValueError(f"`kick_probability` must be in [0, 1]. Got {self.kick_probability}.")
+        if not 0.0 <= self.action_noise_probability <= 1.0:
+            raise ValueError(
+                "`action_noise_probability` must be in [0, 1]. "
+                f"Got {self.action_noise_probability}."
+            )
 
 
 def sample_dynamics(rng: np.random.Generator, ranges: DynamicsRanges | None = None) -> Dynamics:
     """Draw one episode's dynamics; reproducible for a given generator state."""
     r = ranges or DynamicsRanges()
     kicks = rng.random() < r.kick_probability
+    action_noise = 0.0
+    if r.action_noise_probability > 0.0 and rng.random() < r.action_noise_probability:
+        action_noise = float(rng.uniform(*r.action_noise_std))
     return Dynamics(
         kp_scale=float(rng.uniform(*r.gain_scale)),
         kd_scale=float(rng.uniform(*r.gain_scale)),
@@ -146,4 +164,18 @@ def sample_dynamics(rng: np.random.Generator, ranges: DynamicsRanges | None = No
         noise_joint_vel=r.noise_joint_vel,
         noise_gravity=r.noise_gravity,
         noise_gyro=r.noise_gyro,
+        action_noise_std=action_noise,
     )
+
+
+ACTION_NOISE_TIME_CONSTANT = 0.1  # s: a few control ticks, slower than the PD loop can reject
+
+
+def ou_noise_step(
+    prev: np.ndarray, std: float, decay: float, rng: np.random.Generator
+) -> np.ndarray:
+    """One step of an Ornstein-Uhlenbeck process with stationary std `std` and per-step
+    autocorrelation `decay` (= exp(-dt / tau)): decay * prev + std * sqrt(1 - decay^2) * N(0, 1)."""
+    if not 0.0 <= decay < 1.0:
+        raise ValueError(f"`decay` must lie in [0, 1). Got {decay}.")
+    return decay * prev + std * np.sqrt(1.0 - decay * decay) * rng.standard_normal(prev.shape)

@@ -149,3 +149,28 @@ def test_stops_and_switches_between_experts(tmp_path: Path) -> None:
 
     with pytest.raises(ValueError, match="inside episodes"):
         load_zarr(out, ("trot",))
+
+
+def test_action_noise_episodes_record_their_noise_level(tiny, tmp_path: Path) -> None:
+    from sim.randomization import DynamicsRanges
+
+    _, cfg = tiny
+    out = tmp_path / "noisy.zarr"
+    noisy = CollectConfig(
+        **{
+            **cfg.__dict__,
+            "out": str(out),
+            "ranges": DynamicsRanges(action_noise_probability=1.0),
+        }
+    )
+    assert noisy.fingerprint() != cfg.fingerprint()
+    collect(noisy, show_progress=False)
+    ds = LocomotionDataset(out)
+    dyn = ds.root["meta/episode_dynamics"]
+    levels = np.asarray(dyn[...])[:, list(dyn.attrs["fields"]).index("action_noise_std")]
+    assert len(levels) == ds.n_episodes and ((levels >= 0.02) & (levels <= 0.08)).all()
+    # The noise reaches the plant (test_sim_env checks it is not in the commanded action), so
+    # the trajectories differ from the noise-free collection of the same seed.
+    clean = LocomotionDataset(tiny[0])
+    n = min(100, len(clean.array("state")))
+    assert not np.allclose(clean.array("state")[:n], ds.array("state")[:n])

@@ -97,3 +97,45 @@ def test_joint_and_contact_randomization_reach_the_model() -> None:
     np.testing.assert_allclose(env.model.geom_solref[feet, 0], base[3])
     with pytest.raises(ValueError, match="contact_timeconst_scale"):
         Dynamics(contact_timeconst_scale=0.0)
+
+
+def test_ou_noise_has_its_stationary_std_and_correlation() -> None:
+    from sim.randomization import ou_noise_step
+
+    rng = np.random.default_rng(0)
+    std, decay = 0.05, float(np.exp(-0.02 / 0.1))
+    x = std * rng.standard_normal(2000)
+    series = []
+    for _ in range(400):
+        x = ou_noise_step(x, std, decay, rng)
+        series.append(x)
+    s = np.stack(series)  # (time, chains)
+    assert s.std() == pytest.approx(std, rel=0.03)
+    lag1 = np.mean(s[1:] * s[:-1]) / np.mean(s * s)
+    assert lag1 == pytest.approx(decay, abs=0.01)
+    with pytest.raises(ValueError, match="decay"):
+        ou_noise_step(x, std, 1.0, rng)
+
+
+def test_action_noise_perturbs_the_applied_targets_only_when_drawn(env: Go1Env) -> None:
+    base = sample_dynamics(np.random.default_rng(3), DynamicsRanges(kick_probability=0.0))
+    assert base.action_noise_std == 0.0  # off by default, as in evaluation
+    noisy = sample_dynamics(
+        np.random.default_rng(3), DynamicsRanges(kick_probability=0.0, action_noise_probability=1)
+    )
+    assert 0.02 <= noisy.action_noise_std <= 0.08
+
+    def applied_minus_commanded(dyn: Dynamics) -> np.ndarray:
+        env.reset(seed=1, dynamics=dyn)
+        diffs = []
+        for _ in range(100):
+            env.step(STAND_ACTION)
+            diffs.append(env.previous_action - STAND_ACTION)
+        return np.stack(diffs)
+
+    np.testing.assert_array_equal(applied_minus_commanded(base), 0.0)
+    diffs = applied_minus_commanded(base.replace(action_noise_std=0.05))
+    assert diffs.std() == pytest.approx(0.05, rel=0.3)
+    assert np.mean(diffs[1:] * diffs[:-1]) / np.mean(diffs * diffs) > 0.6  # time-correlated
+    with pytest.raises(ValueError, match="action_noise_probability"):
+        DynamicsRanges(action_noise_probability=1.5)
