@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from protocol.codec import decode, encode
-from protocol.errors import ErrorCode, ProtocolError
+from protocol.errors import ErrorCode
 from protocol.keys import KeySpace
-from protocol.messages import ErrorReply, InferenceReply, InferenceRequest
+from protocol.messages import InferenceRequest
+from robot_client.inference_client import InferenceClient, Outcome
 
 
 class RemotePolicyError(RuntimeError):
@@ -37,13 +37,9 @@ class RemotePolicy:
         robot_id: str = "eval",
         timeout: float = 10.0,
     ) -> None:
-        import zenoh
-
-        self._zenoh = zenoh
         self.history = history
         self.horizon = horizon
-        self._session = session
-        self._key = keys.infer(robot_id)
+        self._client = InferenceClient(session, keys, robot_id)
         self._robot_id = robot_id
         self._timeout = timeout
         self._seq = 0
@@ -55,17 +51,8 @@ class RemotePolicy:
 
     def wait_until_served(self, timeout: float) -> None:
         """Block until a server answers (routes appear a moment after connecting)."""
-        querier = self._session.declare_querier(
-            self._key, target=self._zenoh.QueryTarget.BEST_MATCHING
-        )
-        try:
-            end = time.monotonic() + timeout
-            while not querier.matching_status.matching:
-                if time.monotonic() > end:
-                    raise RemotePolicyError(f"no inference server reachable on {self._key}")
-                time.sleep(0.05)
-        finally:
-            querier.undeclare()
+        if not self._client.wait_until_reachable(timeout):
+            raise RemotePolicyError(f"no inference server reachable on {self._client.key}")
 
     def __call__(
         self, states: np.ndarray, prev_actions: np.ndarray, goals: np.ndarray
@@ -83,25 +70,14 @@ class RemotePolicy:
             goals=goals,
         )
         start = time.perf_counter()
-        replies = self._session.get(
-            self._key,
-            payload=encode(request),
-            target=self._zenoh.QueryTarget.BEST_MATCHING,
-            timeout=self._timeout,
-        )
-        for reply in replies:
-            if reply.ok is not None:
-                answer = decode(reply.ok.payload.to_bytes(), InferenceReply)
-                if answer.seq != self._seq:
+        for result in self._client.query(request, self._timeout):
+            if result.outcome is Outcome.OK:
+                if result.reply.seq != self._seq:  # type: ignore[union-attr]
                     continue  # not ours: never apply another request's plan
                 self.round_trip_ms.append((time.perf_counter() - start) * 1e3)
-                self.checkpoint_ids.add(answer.checkpoint_id)
-                return answer.actions
-            try:
-                error = decode(reply.err.payload.to_bytes(), ErrorReply)
-                raise RemotePolicyError(f"server error [{error.code}] {error.message}")
-            except ProtocolError as exc:
-                raise RemotePolicyError(f"undecodable error reply: {exc}") from exc
+                self.checkpoint_ids.add(result.reply.checkpoint_id)  # type: ignore[union-attr]
+                return result.actions
+            raise RemotePolicyError(result.describe())
         raise RemotePolicyError(
             f"no reply to seq {self._seq} within {self._timeout} s ({ErrorCode.DEADLINE_EXPIRED})"
         )

@@ -1,5 +1,9 @@
 """The robot's side of the wire: inference queries, state/telemetry publishers, the goal subscriber.
 
+Inference queries go through the one `InferenceClient` (`robot_client/inference_client.py`), which
+classifies each answer; this module adds what only the robot loop needs: the inbox, server trust
+and the goal ranges.
+
 Zenoh runs callbacks on its own threads; they only decode and hand the result to a thread-safe slot
 (`ReplyInbox`, `GoalGate`) that the control loop reads. Replies count only from a trusted server
 (`ServerTrust`); goals only in sequence and inside the active checkpoint's ranges (`GoalGate`),
@@ -19,8 +23,8 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
-from protocol.codec import decode, decode_any, encode
-from protocol.errors import ErrorCode, ProtocolError
+from protocol.codec import decode, encode
+from protocol.errors import ProtocolError
 from protocol.keys import KeySpace
 from protocol.messages import (
     CheckpointInfo,
@@ -33,11 +37,17 @@ from protocol.messages import (
 )
 from protocol.session import ZenohConfig
 from robot_client.goal_gate import GoalGate, parse_goal_ranges
+from robot_client.inference_client import (
+    TRANSPORT_CODE,
+    InferenceClient,
+    InferenceResult,
+    Outcome,
+)
 from robot_client.server_trust import ServerTrust
 
 logger = logging.getLogger(__name__)
 
-TRANSPORT_ERROR = "transport"  # pseudo error code: the query failed below the protocol
+TRANSPORT_ERROR = TRANSPORT_CODE  # pseudo error code: the query failed below the protocol
 UNTRUSTED = (
     "untrusted_server"  # pseudo error code: an answer from a server the robot does not trust
 )
@@ -156,81 +166,48 @@ class ZenohTransport:
         self._telemetry_pub = s.declare_publisher(keys.telemetry(robot_id))
         self._goal_sub = s.declare_subscriber(keys.goal(robot_id), self._on_goal)
         self._token = s.liveliness().declare_token(keys.robot_alive(robot_id))
-        self._infer_key = keys.infer(robot_id)
-        # Declared only for its matching status: is any policy queryable reachable right now?
-        self._querier = s.declare_querier(self._infer_key, target=zenoh.QueryTarget.BEST_MATCHING)
+        self.client = InferenceClient(s, keys, robot_id)
         self._closed = False
         self._ask_ranges()
 
-    def policy_available(self) -> bool:
-        """Whether a queryable for this robot's inference key is reachable now."""
-        return bool(self._querier.matching_status.matching)
-
     def wait_for_policy(self, timeout: float, stop: threading.Event | None = None) -> bool:
-        """Block until `policy_available()` (True) or `timeout` s pass (False)."""
-        deadline = time.monotonic() + timeout
-        while not self.policy_available():
-            if time.monotonic() >= deadline or (stop is not None and stop.is_set()):
-                return False
-            time.sleep(0.01)
-        return True
+        """Block until a policy queryable for this robot is reachable (True) or `timeout` s pass."""
+        return self.client.wait_until_reachable(timeout, stop)
 
     # ----------------------------------------------------------------- requests
     def request(self, req: InferenceRequest, timeout: float) -> bool:
         """Send one inference query; answers go to `inbox`. False if Zenoh refused to send it."""
         seq = req.seq
-        zenoh = self._zenoh
-        handler = zenoh.handlers.Callback(
-            lambda reply: self._on_reply(seq, reply), lambda: self.inbox.finish(seq)
+        sent = self.client.send(
+            req,
+            timeout,
+            on_result=lambda result: self._on_result(seq, result),
+            on_done=lambda: self.inbox.finish(seq),
         )
-        try:
-            self.session.get(
-                self._infer_key,
-                handler,
-                payload=encode(req),
-                target=zenoh.QueryTarget.BEST_MATCHING,
-                # Every reply as soon as it arrives: the plan buffer drops duplicates itself.
-                consolidation=zenoh.ConsolidationMode.NONE,
-                timeout=timeout,
-            )
-        except zenoh.ZError:
+        if not sent:
             self.send_failures += 1
-            logger.warning("inference query seq %d not sent", seq, exc_info=True)
-            self.inbox.finish(seq)
-            return False
-        return True
+        return sent
 
-    def _on_reply(self, seq: int, reply: Any) -> None:
-        now = time.monotonic()
-        if reply.ok is not None:
-            payload = reply.ok.payload.to_bytes()
-        else:
-            payload = reply.err.payload.to_bytes()
-        try:
-            message = decode_any(payload)
-        except ProtocolError as exc:
-            if reply.ok is None:  # Zenoh's own error (e.g. the query timed out): not a server reply
-                text = payload[:80].decode("utf-8", "replace")
-                logger.debug("query seq %d ended with a transport error: %s", seq, text)
-                self.inbox.put(Received(seq, now, error_code=TRANSPORT_ERROR))
-            else:
-                logger.warning("undecodable reply to seq %d: %s", seq, exc)
-                self.inbox.put(Received(seq, now, error_code=exc.code.value))
+    def _on_result(self, seq: int, result: InferenceResult) -> None:
+        at = result.received_at
+        if result.outcome is Outcome.TRANSPORT:
+            logger.debug("query seq %d ended with a transport error: %s", seq, result.message)
+            self.inbox.put(Received(seq, at, error_code=TRANSPORT_ERROR))
             return
-        server_id = getattr(message, "server_id", None)
-        if isinstance(server_id, str) and not self.trust.trusts(server_id):
+        server_id = result.server_id
+        if server_id is not None and not self.trust.trusts(server_id):
             self.untrusted_replies += 1
             logger.warning("ignoring a reply to seq %d from untrusted server %r", seq, server_id)
-            self.inbox.put(Received(seq, now, error_code=UNTRUSTED))
+            self.inbox.put(Received(seq, at, error_code=UNTRUSTED))
             return
-        if isinstance(message, InferenceReply):
-            self.inbox.put(Received(seq, now, reply=message))
-            if message.checkpoint_id != self.goals.ranges_for:
-                self._ask_ranges(expected=message.checkpoint_id)
-        elif isinstance(message, ErrorReply):
-            self.inbox.put(Received(seq, now, error=message, error_code=message.code))
-        else:
-            self.inbox.put(Received(seq, now, error_code=ErrorCode.WRONG_KIND.value))
+        if result.reply is not None:
+            self.inbox.put(Received(seq, at, reply=result.reply))
+            if result.reply.checkpoint_id != self.goals.ranges_for:
+                self._ask_ranges(expected=result.reply.checkpoint_id)
+            return
+        if result.error is None:  # an answer that breaks the wire contract
+            logger.warning("undecodable reply to seq %d: %s", seq, result.describe())
+        self.inbox.put(Received(seq, at, error=result.error, error_code=result.code))
 
     # ----------------------------------------------------------------- goals
     def _on_goal(self, sample: Any) -> None:
@@ -307,7 +284,6 @@ class ZenohTransport:
         for entity in (
             *([self._trust_sub] if self._trust_sub is not None else []),
             self._token,
-            self._querier,
             self._goal_sub,
             self._state_pub,
             self._telemetry_pub,

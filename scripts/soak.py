@@ -5,8 +5,7 @@ process for M minutes; samples the server's RSS, counts errors and misses, and c
     .venv/bin/python -m scripts.soak --minutes 3 --streams 16 --checkpoint runs/x/model.onnx \\
         --json runs/soak/soak.json
 
-Run from the repository root (`-m`, so `tests.reliability.support`, the suite's load generator,
-imports). Every window (default 30 s) prints one row: requests, OK replies, error replies by code,
+The load generator is `robot_client/request_stream.py`, the reliability suite's too. Every window (default 30 s) prints one row: requests, OK replies, error replies by code,
 misses (no OK reply within the 20 ms deadline), duplicates, p50/p99/max round trip, server RSS.
 The verdict at the end: no error replies outside machine stalls, no duplicates or lost requests,
 p99 within the deadline, and RSS growth from the end of the first window to the end under
@@ -35,8 +34,8 @@ from typing import Any
 
 from protocol import KeySpace
 from protocol.session import ZenohConfig, open_session
+from robot_client.request_stream import RequestStream, percentiles, run_paced, wait_for_server
 from server.process import ServerProcess, free_port
-from tests.reliability.support import RequestStream, percentiles, run_paced, wait_for_server
 
 logger = logging.getLogger("soak")
 REPO = Path(__file__).resolve().parents[1]

@@ -201,10 +201,13 @@ class TrialLogger:
     targets are the action the env applied; latency is a served policy's last round trip."""
 
     def __init__(self, log: RerunLog, root: str, goal: np.ndarray, policy: Any = None) -> None:
+        from sim.evaluation.policies import ServedPolicy
+
         self.log, self.root, self.goal, self.policy = log, root, np.asarray(goal), policy
+        self._served = isinstance(policy, ServedPolicy)
 
     def __call__(self, env: Any, obs: Any) -> None:
-        round_trips = getattr(self.policy, "round_trip_ms", None)
+        round_trips = self.policy.round_trip_ms if self._served else None
         self.log.log(
             self.root,
             RobotSample(

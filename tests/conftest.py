@@ -1,10 +1,14 @@
-"""Fixtures shared by every test folder: free loopback ports and Zenoh configs with scouting off."""
+"""Fixtures shared by every test folder: free loopback ports, Zenoh configs with scouting off, and
+a robot-side session. Shared helpers (not fixtures) live in tests/support."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from typing import Any
+
 import pytest
 
-from protocol.session import ZenohConfig
+from protocol.session import ZenohConfig, open_session
 from server.process import free_port
 
 
@@ -24,3 +28,10 @@ def zenoh_listener(zenoh_endpoint: str) -> ZenohConfig:
 def zenoh_connector(zenoh_endpoint: str) -> ZenohConfig:
     """Config for a session that connects to the listener (e.g. a robot)."""
     return ZenohConfig(mode="peer", connect=(zenoh_endpoint,))
+
+
+@pytest.fixture
+def robot_session(zenoh_connector: ZenohConfig) -> Iterator[Any]:
+    """A robot-side Zenoh session connected to the test's endpoint."""
+    with open_session(zenoh_connector) as session:
+        yield session

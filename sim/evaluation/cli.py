@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.evaluation.policies import Policy
+from sim.evaluation.policies import Policy, ServedPolicy
 
 logger = logging.getLogger(__name__)
 
@@ -191,11 +191,13 @@ def _all_of(hooks: list):
     return call
 
 
-def _served_info(policy) -> dict:
+def _served_info(policy: ServedPolicy) -> dict:
     """Which checkpoints answered, and the round trips, of a policy served over Zenoh."""
-    rtt = np.asarray(getattr(policy, "round_trip_ms", []) or [np.nan])
+    if not isinstance(policy, ServedPolicy):
+        raise TypeError(f"`--via zenoh` needs a ServedPolicy. Got {type(policy).__name__}.")
+    rtt = np.asarray(policy.round_trip_ms or [np.nan])
     return {
-        "checkpoint_ids": sorted(getattr(policy, "checkpoint_ids", [])),
+        "checkpoint_ids": sorted(policy.checkpoint_ids),
         "round_trip_ms_p50": float(np.nanmedian(rtt)),
         "round_trip_ms_p99": float(np.nanpercentile(rtt, 99)),
         "requests": int(rtt.size),

@@ -31,6 +31,15 @@ class SequencePolicy(Protocol):
     def reset(self) -> None: ...
 
 
+@runtime_checkable
+class ServedPolicy(SequencePolicy, Protocol):
+    """A `SequencePolicy` answered by a server over the wire (`--via zenoh`, e.g. robot_client's
+    `RemotePolicy`): what the evaluation reports about the serving besides the trials."""
+
+    checkpoint_ids: set[str]  # every checkpoint that answered
+    round_trip_ms: list[float]  # one per call, in call order
+
+
 Policy = Expert | SequencePolicy
 Resolver = Callable[[str], Policy]
 _RESOLVERS: dict[str, Resolver] = {}

@@ -15,7 +15,7 @@ from protocol.checkpoint_metadata import (
 )
 from protocol.spaces import ONNX_METADATA_KEY
 from server.metadata import read_metadata_props
-from tests.server.onnx_models import default_metadata
+from tests.support.onnx_models import default_metadata
 
 SHIPPED = sorted((Path(__file__).resolve().parents[2] / "checkpoints").glob("*.onnx"))
 

@@ -1,5 +1,7 @@
 """Fixtures of the reliability suite: real tiny checkpoints, in-process and subprocess servers on
-loopback, robot-side Zenoh sessions, and the report that collects the README numbers."""
+loopback, robot-side Zenoh sessions, and the report that collects the README numbers. Helpers
+live in tests/support (`servers`, `queries`, `report`); the load generator is
+`robot_client/request_stream.py`."""
 
 from __future__ import annotations
 
@@ -11,12 +13,11 @@ from typing import Any
 
 import pytest
 
-from protocol.session import ZenohConfig, open_session
-from server.process import ServerProcess, free_port
-from tests.reliability.support import Report
+from server.process import ServerProcess
+from tests.support.report import Report
+from tests.support.servers import serve_process, server_settings
 
-TOKEN = "rel-token-7f3a9c2e51b84d06"  # distinctive, so a grep of logs and bodies finds any leak
-REPO = Path(__file__).resolve().parents[2]
+SERVER_ID = "srv-rel"
 _REPORT = Report()
 
 
@@ -55,24 +56,6 @@ def ckpt_dir(tmp_path: Path, tiny_checkpoints: tuple[Path, Path]) -> Path:
     return directory
 
 
-def settings_for(ckpt_dir: Path, endpoint: str, **overrides: Any) -> Any:
-    from server.config import ServerSettings
-
-    values: dict[str, Any] = {
-        "checkpoint": "a.onnx",
-        "checkpoint_dir": ckpt_dir,
-        "http_port": 0,
-        "zenoh_listen": endpoint,
-        "api_token": TOKEN,
-        "server_id": "srv-rel",
-        "warmup_runs": 1,
-    }
-    values.update(overrides)
-    if values.get("zenoh_mode") == "client":
-        values.pop("zenoh_listen", None)
-    return ServerSettings(**values)
-
-
 @pytest.fixture
 def server_factory(ckpt_dir: Path, zenoh_endpoint: str) -> Iterator[Callable[..., Any]]:
     """Start in-process servers (`start_server`); all stop at teardown."""
@@ -83,38 +66,10 @@ def server_factory(ckpt_dir: Path, zenoh_endpoint: str) -> Iterator[Callable[...
         def start(**overrides: Any) -> Any:
             directory = overrides.pop("ckpt_dir", ckpt_dir)
             endpoint = overrides.pop("endpoint", zenoh_endpoint)
-            return stack.enter_context(start_server(settings_for(directory, endpoint, **overrides)))
+            settings = server_settings(directory, endpoint, **{"server_id": SERVER_ID, **overrides})
+            return stack.enter_context(start_server(settings))
 
         yield start
-
-
-@pytest.fixture
-def robot_session(zenoh_connector: ZenohConfig) -> Iterator[Any]:
-    with open_session(zenoh_connector) as session:
-        yield session
-
-
-def auth(token: str = TOKEN) -> dict[str, str]:
-    return {"Authorization": f"Bearer {token}"}
-
-
-def serve_process(ckpt_dir: Path, zenoh_listen: str, log_path: Path, **flags: Any) -> ServerProcess:
-    """`diffuseloco serve` as a child process (what a deployment runs) on `a.onnx`, at DEBUG, logs
-    to a file; `flags` become `--name value` options (`http_port` defaults to a free port)."""
-    http_port = flags.pop("http_port", None) or free_port()
-    args = [a for name, value in flags.items() for a in (f"--{name.replace('_', '-')}", str(value))]
-    return ServerProcess(
-        "a.onnx",
-        ckpt_dir,
-        zenoh_listen,
-        http_port,
-        token=TOKEN,
-        server_id="srv-proc",
-        log_level="DEBUG",
-        args=tuple(args),
-        env={"DIFFUSELOCO_WARMUP_RUNS": "1"},
-        log_path=log_path,
-    )
 
 
 @pytest.fixture

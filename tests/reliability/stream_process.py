@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from protocol import KeySpace
-from tests.reliability.support import CONTROL_PERIOD_S, RequestStream, wait_for_server
+from robot_client.request_stream import CONTROL_PERIOD_S, RequestStream, wait_for_server
 
 
 def _streams_main(argv: list[str] | None = None) -> int:

@@ -17,8 +17,9 @@ import pytest
 import zenoh
 
 from protocol import KeySpace
-from tests.reliability.conftest import REPO, TOKEN, auth
+from tests.support.servers import TOKEN, auth
 
+REPO = Path(__file__).resolve().parents[2]
 KEYS = KeySpace()
 READ_METHODS = {"GET", "HEAD", "OPTIONS"}
 VALID_PARAMS = {"robot_id": "go1", "name": "b.onnx"}
@@ -190,8 +191,9 @@ def test_acl_only_the_server_answers_and_sets_goals_with_the_real_parts(
     from robot_client.config import RobotClientConfig
     from robot_client.loop import RobotClient
     from server.runner import start_server
-    from tests.deploy.zenoh_acl import load_make_acl
-    from tests.reliability.conftest import settings_for
+    from tests.reliability.conftest import SERVER_ID
+    from tests.support.servers import server_settings
+    from tests.support.zenoh_acl import load_make_acl
 
     generated = tmp_path / "generated"
     load_make_acl().generate(generated, ["go1", "go2"], connect=zenoh_endpoint)
@@ -202,9 +204,10 @@ def test_acl_only_the_server_answers_and_sets_goals_with_the_real_parts(
         path = generated / f"client-{user}.json5"
         return ZenohConfig(mode="client", connect=(zenoh_endpoint,), config_file=str(path))
 
-    settings = settings_for(
+    settings = server_settings(
         ckpt_dir,
         zenoh_endpoint,
+        server_id=SERVER_ID,
         zenoh_mode="client",
         zenoh_connect=zenoh_endpoint,
         zenoh_config=client_conf("server").config_file,

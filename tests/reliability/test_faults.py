@@ -19,9 +19,9 @@ import pytest
 import zenoh
 
 from protocol.session import ZenohConfig
-from tests.reliability.conftest import auth
 from tests.reliability.robot_harness import InstrumentedRobot
 from tests.reliability.stream_process import StreamProcess
+from tests.support.servers import auth
 
 GOAL = {"vx": 0.4, "yaw_rate": 0.1, "height": 0.27}
 

@@ -17,7 +17,7 @@ import schemathesis
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
 
-from tests.reliability.conftest import auth
+from tests.support.servers import auth
 
 EXAMPLES = 20  # per operation × mode × auth; ~600 requests in all
 STREAMING = {"/events"}  # never ends: exercised in test_auth.py with a bounded read

@@ -13,8 +13,9 @@ import time
 from typing import Any
 
 from protocol import ErrorReply, InferenceReply, KeySpace, encode
+from robot_client.request_stream import make_request
 from tests.reliability.stream_process import StreamProcess
-from tests.reliability.support import make_request, query
+from tests.support.queries import query
 
 KEYS = KeySpace()
 QUEUE, BATCH, EXTRA_S = 16, 4, 0.015

@@ -23,8 +23,9 @@ import httpx
 import pytest
 
 from protocol import InferenceReply, KeySpace, encode
-from tests.reliability.conftest import auth
-from tests.reliability.support import make_request, query, wait_for_server
+from robot_client.request_stream import make_request, wait_for_server
+from tests.support.queries import query
+from tests.support.servers import auth
 
 KEYS = KeySpace()
 TMPFS_SLACK = 256 * 1024  # beyond the one checkpoint it holds: room for ACTIVE and little else

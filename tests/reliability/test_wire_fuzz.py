@@ -36,15 +36,12 @@ from protocol.codec import MAX_PAYLOAD_BYTES
 from protocol.messages import Telemetry
 from protocol.session import ZenohConfig, open_session
 from robot_client.plan_buffer import Plan, PlanBuffer, Verdict
+from robot_client.request_stream import make_request, wait_for_server
 from server.process import ServerProcess, free_port
-from tests.reliability.conftest import serve_process
 from tests.reliability.stream_process import StreamProcess
-from tests.reliability.support import (
-    make_request,
-    metric_value,
-    query,
-    wait_for_server,
-)
+from tests.support.queries import query
+from tests.support.report import metric_value
+from tests.support.servers import serve_process
 
 KEYS = KeySpace()
 FUZZ_ID = "fuzz-1"

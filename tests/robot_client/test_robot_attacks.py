@@ -17,7 +17,8 @@ from protocol.messages import Goal, InferenceReply, InferenceRequest
 from protocol.session import ZenohConfig, open_session
 from robot_client.goal_gate import GoalGate, parse_goal_ranges
 from robot_client.transport import UNTRUSTED, ZenohTransport
-from tests.robot_client.conftest import ScriptedPolicy, wait_until
+from tests.support.scripted_policy import ScriptedPolicy
+from tests.support.waiting import wait_until
 
 KEYS = KeySpace()
 WALK = {"vx": (0.0, 0.8), "yaw_rate": (-0.5, 0.5), "height": (0.2, 0.32)}

@@ -14,7 +14,8 @@ from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
 from robot_client.loop import RobotClient
 from robot_client.recorder import record
-from tests.robot_client.conftest import ScriptedPolicy, wait_until
+from tests.support.scripted_policy import ScriptedPolicy
+from tests.support.waiting import wait_until
 
 KEYS = KeySpace()
 

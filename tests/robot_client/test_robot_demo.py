@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from tests.server import onnx_models
+from tests.support import onnx_models
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -10,7 +10,7 @@ from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
 from robot_client.loop import RobotClient
 from robot_client.records import RunSummary
-from tests.robot_client.conftest import CODE_MOD, decode_codes
+from tests.support.scripted_policy import CODE_MOD, decode_codes
 
 
 def robot_config(zenoh: ZenohConfig, **kwargs) -> RobotClientConfig:

@@ -7,7 +7,7 @@ import pytest
 
 from robot_client.config import RobotClientConfig
 from robot_client.loop import RobotClient
-from tests.sim.test_sim_rerun_log import read_rrd, scalars
+from tests.support.rerun import read_rrd, scalars
 
 pytest.importorskip("rerun")  # the optional `rerun` extra
 

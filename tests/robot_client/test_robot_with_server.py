@@ -16,7 +16,7 @@ from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
 from robot_client.loop import RobotClient
 from server.process import http_json
-from tests.server import onnx_models
+from tests.support import onnx_models
 
 
 @pytest.fixture

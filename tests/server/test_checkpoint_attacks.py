@@ -23,7 +23,7 @@ from server.checkpoints import ACTIVE_FILE, CheckpointRegistry
 from server.engine import EngineConfig
 from server.errors import BadCheckpointName, CheckpointError, CheckpointExists
 from server.onnx_guard import check_model_bytes
-from tests.server.onnx_models import build_checkpoint
+from tests.support.onnx_models import build_checkpoint
 
 FAST = EngineConfig(warmup_runs=0)
 

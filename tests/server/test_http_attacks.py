@@ -20,7 +20,8 @@ from protocol.messages import Telemetry
 from server.api.security import host_name
 from server.fleet import Fleet
 from server.runner import RunningServer
-from tests.server.conftest import auth, declare_robot, publish_telemetry, wait_until
+from tests.support.servers import auth, declare_robot, publish_telemetry
+from tests.support.waiting import wait_until
 
 
 def _connect(server: RunningServer) -> socket.socket:

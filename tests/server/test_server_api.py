@@ -15,18 +15,12 @@ import httpx
 import pytest
 
 from protocol import ErrorReply, Goal, InferenceReply, KeySpace, decode
+from robot_client.request_stream import make_request, wait_for_server
 from server.runner import RunningServer
-from tests.server.conftest import (
-    TOKEN,
-    ask,
-    auth,
-    declare_robot,
-    make_request,
-    publish_telemetry,
-    wait_for_server,
-    wait_until,
-)
-from tests.server.onnx_models import build_checkpoint
+from tests.support.onnx_models import HISTORY, build_checkpoint
+from tests.support.queries import ask
+from tests.support.servers import TOKEN, auth, declare_robot, publish_telemetry
+from tests.support.waiting import wait_until
 
 KEYS = KeySpace()
 GOAL = {"vx": 0.4, "yaw_rate": -0.2, "height": 0.27}
@@ -174,7 +168,7 @@ def test_upload_limits_and_names(
 def test_corrupt_checkpoint_rejected_old_keeps_serving(
     server: RunningServer, robot_session: Any, ckpt_dir: Path
 ) -> None:
-    wait_for_server(robot_session, KEYS)
+    wait_for_server(robot_session, KEYS, history=HISTORY)
     old_id = server.context.registry.active.checkpoint_id
     corrupt = (ckpt_dir / "b.onnx").read_bytes()[:-40]
     mismatched = build_checkpoint(
@@ -190,14 +184,14 @@ def test_corrupt_checkpoint_rejected_old_keeps_serving(
             assert resp.status_code == 422 and resp.json()["detail"]
             assert http.get("/status").json()["active_checkpoint"]["checkpoint_id"] == old_id
         assert http.post("/checkpoints/nope.onnx/activate", headers=auth()).status_code == 404
-    reply = ask(robot_session, KEYS, make_request("r1"))[0]
+    reply = ask(robot_session, KEYS, make_request("r1", history=HISTORY))[0]
     assert isinstance(reply, InferenceReply) and reply.checkpoint_id == old_id
 
 
 def test_swap_under_load_loses_nothing(
     server: RunningServer, robot_session: Any, ckpt_dir: Path
 ) -> None:
-    wait_for_server(robot_session, KEYS)
+    wait_for_server(robot_session, KEYS, history=HISTORY)
     registry = server.context.registry
     valid_ids = {i.checkpoint_id for i in registry.list()}
     replies: list[Any] = []
@@ -207,7 +201,7 @@ def test_swap_under_load_loses_nothing(
         seq = 0
         while not stop.is_set():
             seq += 1
-            replies.append(ask(robot_session, KEYS, make_request("r1", seq=seq)))
+            replies.append(ask(robot_session, KEYS, make_request("r1", seq=seq, history=HISTORY)))
 
     thread = threading.Thread(target=robot)
     thread.start()
@@ -244,7 +238,7 @@ def test_active_checkpoint_survives_restart(
 
 
 def test_metrics_count_requests_errors_batches(server: RunningServer, robot_session: Any) -> None:
-    wait_for_server(robot_session, KEYS)
+    wait_for_server(robot_session, KEYS, history=HISTORY)
     ask(robot_session, KEYS, make_request("r1", history=6))
     with client(server) as http:
         text = http.get("/metrics").text

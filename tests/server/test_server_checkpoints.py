@@ -19,7 +19,7 @@ from server.errors import (
     StorageError,
     UploadTooLarge,
 )
-from tests.server.onnx_models import build_checkpoint
+from tests.support.onnx_models import build_checkpoint
 
 FAST = EngineConfig(warmup_runs=0)
 

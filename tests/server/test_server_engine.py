@@ -10,7 +10,7 @@ import pytest
 from server.engine import EngineConfig, InferenceEngine, NoiseSource, resolve_providers
 from server.errors import CheckpointError
 from server.metadata import read_metadata_props
-from tests.server.onnx_models import build_checkpoint, default_metadata
+from tests.support.onnx_models import build_checkpoint, default_metadata
 
 
 def _inputs(engine: InferenceEngine, batch: int, seed: int = 0) -> tuple[np.ndarray, ...]:

@@ -13,17 +13,19 @@ import pytest
 
 from protocol import ErrorCode, ErrorReply, Goal, InferenceReply, KeySpace, encode
 from protocol.session import ZenohConfig, open_session
+from robot_client.request_stream import make_request, wait_for_server
 from server.engine import NoiseSource
 from server.process import free_port
 from server.runner import RunningServer
-from tests.server.conftest import ask, make_request, parse, send, wait_for_server
+from tests.support.onnx_models import HISTORY
+from tests.support.queries import answers, ask, send
 
 KEYS = KeySpace()
 
 
 def test_valid_request_gets_one_tagged_reply(server: RunningServer, robot_session: Any) -> None:
-    wait_for_server(robot_session, KEYS)
-    request = make_request("go1", seq=42)
+    wait_for_server(robot_session, KEYS, history=HISTORY)
+    request = make_request("go1", seq=42, history=HISTORY)
     replies = ask(robot_session, KEYS, request)
     assert len(replies) == 1
     reply = replies[0]
@@ -36,7 +38,7 @@ def test_valid_request_gets_one_tagged_reply(server: RunningServer, robot_sessio
 
 
 def _tampered(**changes: Any) -> bytes:
-    request = make_request("r1")
+    request = make_request("r1", history=HISTORY)
     for name, value in changes.items():
         setattr(request, name, value)
     return encode(request)
@@ -54,20 +56,25 @@ def _tampered(**changes: Any) -> bytes:
         (lambda: _tampered(version=99), ErrorCode.UNSUPPORTED_VERSION),
         (lambda: b"\x00" * 70_000, ErrorCode.PAYLOAD_TOO_LARGE),
         (lambda: encode(make_request("r1", history=6)), ErrorCode.MODEL_MISMATCH),
-        (lambda: encode(make_request("r1", deadline_s=-1.0)), ErrorCode.DEADLINE_EXPIRED),
+        (
+            lambda: encode(make_request("r1", deadline_s=-1.0, history=HISTORY)),
+            ErrorCode.DEADLINE_EXPIRED,
+        ),
     ],
 )
 def test_bad_requests_get_error_codes(
     server: RunningServer, robot_session: Any, make_payload: Callable[[], bytes], code: ErrorCode
 ) -> None:
-    wait_for_server(robot_session, KEYS)
-    replies = [parse(r) for r in send(robot_session, KEYS.infer("r1"), make_payload())]
+    wait_for_server(robot_session, KEYS, history=HISTORY)
+    replies = answers(send(robot_session, KEYS.infer("r1"), make_payload()).results())
     assert len(replies) == 1
     error = replies[0]
     assert isinstance(error, ErrorReply) and error.code == code.value
     assert error.server_id == "srv-test"
     # the server keeps serving
-    assert isinstance(ask(robot_session, KEYS, make_request("r1", seq=2))[0], InferenceReply)
+    assert isinstance(
+        ask(robot_session, KEYS, make_request("r1", seq=2, history=HISTORY))[0], InferenceReply
+    )
     errors = server.context.metrics.errors.labels(code=code.value)._value.get()
     assert errors == 1
 
@@ -80,13 +87,13 @@ def test_no_model_answers_no_model(
     deadline = time.monotonic() + 10
     replies: list[Any] = []
     while not replies and time.monotonic() < deadline:
-        replies = ask(robot_session, KEYS, make_request("r1"), timeout=0.5)
+        replies = ask(robot_session, KEYS, make_request("r1", history=HISTORY), timeout=0.5)
     assert isinstance(replies[0], ErrorReply) and replies[0].code == ErrorCode.NO_MODEL.value
 
 
 def test_overload_is_shed(server_factory: Callable[..., RunningServer], robot_session: Any) -> None:
     server = server_factory(queue_size=2, max_batch=1, max_wait_ms=0.0)
-    wait_for_server(robot_session, KEYS)
+    wait_for_server(robot_session, KEYS, history=HISTORY)
     engine = server.context.registry.active.engine
     real_infer = engine.infer
 
@@ -96,10 +103,15 @@ def test_overload_is_shed(server_factory: Callable[..., RunningServer], robot_se
 
     engine.infer = slow_infer  # type: ignore[method-assign]
     handlers = [
-        send(robot_session, KEYS.infer("r1"), encode(make_request("r1", seq=i)), timeout=5.0)
+        send(
+            robot_session,
+            KEYS.infer("r1"),
+            encode(make_request("r1", seq=i, history=HISTORY)),
+            timeout=5.0,
+        )
         for i in range(10)
     ]
-    results = [[parse(r) for r in h] for h in handlers]
+    results = [answers(h.results()) for h in handlers]
     assert all(len(r) == 1 for r in results), "every request answered exactly once"
     codes = collections.Counter(
         r[0].code if isinstance(r[0], ErrorReply) else "ok" for r in results
@@ -113,11 +125,13 @@ def test_concurrent_requests_are_batched_with_per_robot_noise(
 ) -> None:
     server = server_factory(max_wait_ms=100.0, seed=3)
     engine = server.context.registry.active.engine
-    wait_for_server(robot_session, KEYS)  # robot "warmup" draws noise; the robots below do not
+    wait_for_server(
+        robot_session, KEYS, history=HISTORY
+    )  # robot "warmup" draws noise; the robots below do not
     robots = [f"r{i}" for i in range(4)]
-    requests = [make_request(r, seed=i) for i, r in enumerate(robots)]
+    requests = [make_request(r, seed=i, history=HISTORY) for i, r in enumerate(robots)]
     handlers = [send(robot_session, KEYS.infer(q.robot_id), encode(q)) for q in requests]
-    replies = [[parse(r) for r in h] for h in handlers]
+    replies = [answers(h.results()) for h in handlers]
     assert max(r[0].batch_size for r in replies) > 1
     noise = NoiseSource(seed=3)
     for request, (reply,) in zip(requests, replies, strict=True):
@@ -146,15 +160,14 @@ def test_two_replicas_answer_each_request_exactly_once(
         sessions = {"robot-0": r0, "robot-1": r1, "robot-2": r2}
         for session in sessions.values():
             # both replicas reachable before counting
-            wait_for_server(session, KEYS)
+            wait_for_server(session, KEYS, history=HISTORY)
         for seq in range(1, 41):
             handlers = [
-                (rid, send(s, KEYS.infer(rid), encode(make_request(rid, seq=seq))))
+                (rid, send(s, KEYS.infer(rid), encode(make_request(rid, seq=seq, history=HISTORY))))
                 for rid, s in sessions.items()
             ]
             for rid, handler in handlers:
-                for raw in handler:
-                    reply = parse(raw)
+                for reply in answers(handler.results()):
                     assert isinstance(reply, InferenceReply) and reply.robot_id == rid
                     assert reply.checkpoint_id in ids
                     counts[(rid, reply.seq)] += 1

@@ -14,18 +14,9 @@ from playwright.sync_api import sync_playwright
 
 from protocol import Goal, KeySpace, decode
 from server.runner import RunningServer
-from tests.server.conftest import TOKEN, declare_robot, publish_telemetry
+from tests.support.browser import CHROMIUM, CHROMIUM_ARGS
+from tests.support.servers import TOKEN, declare_robot, publish_telemetry
 
-CHROMIUM = os.environ.get("DIFFUSELOCO_CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--disable-quic",
-]
 KEYS = KeySpace()
 
 pytestmark = pytest.mark.skipif(

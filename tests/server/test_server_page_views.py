@@ -19,8 +19,9 @@ import pytest
 from playwright.sync_api import sync_playwright
 
 from server.runner import RunningServer
-from tests.server.conftest import TOKEN, auth, wait_until
-from tests.server.test_server_page import CHROMIUM, CHROMIUM_ARGS
+from tests.support.browser import CHROMIUM, CHROMIUM_ARGS
+from tests.support.servers import TOKEN, auth
+from tests.support.waiting import wait_until
 
 REPO = Path(__file__).resolve().parents[2]
 SHIPPED = ("go1_walk.onnx", "go1_walk_ddim5.onnx")

@@ -9,22 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-rerun_chunk = pytest.importorskip("rerun.chunk")  # the optional `rerun` extra
+from tests.support.rerun import read_rrd, scalars
 
-
-def read_rrd(path: Path) -> dict[str, list]:
-    """entity path -> its chunks' record batches."""
-    out: dict[str, list] = {}
-    for chunk in rerun_chunk.RrdReader(str(path)).stream():
-        out.setdefault(chunk.entity_path, []).append(chunk.to_record_batch())
-    return out
-
-
-def scalars(batches: list) -> np.ndarray:
-    """(ticks, series) of a Scalars entity."""
-    column = "Scalars:scalars"  # the entity's static series names live in other chunks
-    rows = [r for b in batches if column in b.schema.names for r in b.column(column).to_pylist()]
-    return np.array(rows)
+pytest.importorskip("rerun.chunk")  # the optional `rerun` extra
 
 
 def test_eval_logs_each_trial(tmp_path: Path) -> None:

@@ -110,7 +110,7 @@ def test_start_windows_are_repeated_and_nothing_else(synthetic_zarr) -> None:
 def test_expert_subset_keeps_whole_episodes(tmp_path) -> None:
     import zarr
 
-    from tests.trainer.conftest import synthetic_episodes, write_replay_zarr
+    from tests.support.datasets import synthetic_episodes, write_replay_zarr
     from trainer.dataset import load_zarr
 
     arrays = synthetic_episodes(num_episodes=4, length=16)

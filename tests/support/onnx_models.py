@@ -19,8 +19,12 @@ from onnx import TensorProto, helper, numpy_helper
 from protocol import spaces
 from protocol.version import PROTOCOL_VERSION
 
+HISTORY = 4  # h of the fake checkpoints unless a test says otherwise (requests must match it)
 
-def default_metadata(history: int = 4, horizon: int = 4, sampling_steps: int = 3) -> dict[str, Any]:
+
+def default_metadata(
+    history: int = HISTORY, horizon: int = 4, sampling_steps: int = 3
+) -> dict[str, Any]:
     return {
         "format_version": 1,
         "protocol_version": PROTOCOL_VERSION,
@@ -45,7 +49,7 @@ def build_checkpoint(
     path: str | Path,
     *,
     seed: int = 0,
-    history: int = 4,
+    history: int = HISTORY,
     horizon: int = 4,
     sampling_steps: int = 3,
     metadata: dict[str, Any] | None = None,

@@ -1,38 +1,35 @@
-"""Shared tools of the reliability suite (and of `scripts/soak.py`): valid requests, a well-behaved
-request stream that measures itself, reply parsing and a results sink.
+"""A robot-like stream of inference requests that measures itself: the load generator of
+`scripts/soak.py` and of the reliability suite (tests/reliability), built on the one
+`InferenceClient`.
 
     stream = RequestStream(session, KeySpace(), "good-0", rate_hz=50.0, history=8)
     stream.start(); ...; stats = stream.stop()     # StreamStats: sent, ok, misses, duplicates, ...
 
-A stream sends one `InferenceRequest` per period with a `Callback` handler (never blocks on the
-reply), keeps every answer it gets per sequence number, and after `stop()` reports what a robot
-would care about: requests with no answer, answers beyond the deadline (misses), answers that name
-another seq or tick (mismatched), sequence numbers answered more than once (duplicates), error
-codes, and round-trip percentiles.
+A stream sends one `InferenceRequest` per period without blocking on the reply, keeps every
+classified answer per sequence number, and after `stop()` reports what a robot would care about:
+requests with no answer, answers beyond the deadline (misses), answers that name another seq or
+tick (mismatched), sequence numbers answered more than once (duplicates), error codes (a
+transport failure counts under `transport`), and round-trip percentiles.
 """
 
 from __future__ import annotations
 
-import json
-import os
 import threading
 import time
 from collections import Counter
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import zenoh
 
-from protocol import ErrorReply, InferenceReply, InferenceRequest, KeySpace, decode, encode
-from protocol.errors import ProtocolError
+from protocol.codec import encode
+from protocol.keys import KeySpace
+from protocol.messages import InferenceRequest
+from robot_client.inference_client import InferenceClient, InferenceResult
 
 CONTROL_PERIOD_S = 0.02  # 50 Hz (docs/architecture.md §4)
 SLOW_FRACTION = 0.5  # an OK reply slower than this share of its deadline is kept in `slow`
 MAX_ERROR_MESSAGES = 10  # per stream and stats() call
-REPORT_ENV = "DIFFUSELOCO_RELIABILITY_REPORT"
-DEFAULT_REPORT = Path("runs/reliability/report.json")
 
 
 def make_request(
@@ -60,34 +57,16 @@ def make_request(
     )
 
 
-def parse_reply(reply: Any) -> InferenceReply | ErrorReply | str:
-    """A Zenoh reply as the protocol message it carries, or `"undecodable:<code>"`."""
-    ok = reply.ok
-    payload = ok.payload.to_bytes() if ok is not None else reply.err.payload.to_bytes()
-    try:
-        return decode(payload, InferenceReply) if ok is not None else decode(payload, ErrorReply)
-    except ProtocolError as exc:
-        return f"undecodable:{exc.code.value}"
-
-
-def query(session: Any, key: str, payload: bytes, timeout: float = 3.0) -> list[Any]:
-    """One blocking query (BEST_MATCHING, no consolidation), every reply parsed."""
-    replies = session.get(
-        key,
-        payload=payload,
-        target=zenoh.QueryTarget.BEST_MATCHING,
-        consolidation=zenoh.ConsolidationMode.NONE,
-        timeout=timeout,
-    )
-    return [parse_reply(r) for r in replies]
-
-
-def wait_for_server(session: Any, keys: KeySpace, history: int = 8, timeout: float = 30.0) -> None:
-    """Right after connecting a get may find no route yet: retry until an inference reply comes."""
+def wait_for_server(
+    session: Any, keys: KeySpace, history: int = 8, timeout: float = 30.0, robot_id: str = "warmup"
+) -> None:
+    """Right after connecting a get may find no route yet: retry until a plan comes back for a
+    valid request with this `history` (as robot `robot_id`, whose noise draws this uses up)."""
+    client = InferenceClient(session, keys, robot_id)
+    request = encode(make_request(robot_id, history=history))
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        replies = query(session, keys.infer("warmup"), encode(make_request("warmup")), 1.0)
-        if any(isinstance(r, InferenceReply) for r in replies):
+        if any(result.ok for result in client.query(request, 1.0)):
             return
         time.sleep(0.1)
     raise TimeoutError(f"no inference server answered within {timeout} s")
@@ -98,7 +77,7 @@ class _Sent:
     tick: int
     sent: float  # time.monotonic()
     deadline: float  # time.monotonic()
-    answers: list[tuple[float, Any]] = field(default_factory=list)
+    answers: list[InferenceResult] = field(default_factory=list)
     finished: bool = False
 
 
@@ -171,7 +150,8 @@ class RequestStream:
         query_timeout_s: float = 1.0,
         first_seq: int = 1,
     ) -> None:
-        self.session, self.keys, self.robot_id = session, keys, robot_id
+        self.robot_id = robot_id
+        self.client = InferenceClient(session, keys, robot_id)
         self.period = 1.0 / rate_hz
         self.history = history
         self.deadline_s = deadline_s
@@ -206,31 +186,22 @@ class RequestStream:
         record = _Sent(seq, now, now + self.deadline_s)
         with self._lock:
             self._sent[seq] = record
-        handler = zenoh.handlers.Callback(
-            lambda reply: self._on_reply(seq, reply), lambda: self._on_finish(seq)
+        self.client.send(
+            req,
+            self.query_timeout_s,
+            on_result=lambda result: self._on_result(seq, result),
+            on_done=lambda: self._on_finish(seq),
         )
-        try:
-            self.session.get(
-                self.keys.infer(self.robot_id),
-                handler,
-                payload=encode(req),
-                target=zenoh.QueryTarget.BEST_MATCHING,
-                consolidation=zenoh.ConsolidationMode.NONE,
-                timeout=self.query_timeout_s,
-            )
-        except zenoh.ZError:
-            self._on_finish(seq)
         return seq
 
     def _run(self) -> None:
         run_paced(self.period, self._stop, self.send_one)
 
-    def _on_reply(self, seq: int, reply: Any) -> None:
-        message = parse_reply(reply)
+    def _on_result(self, seq: int, result: InferenceResult) -> None:
         with self._lock:
             record = self._sent.get(seq)
             if record is not None:
-                record.answers.append((time.monotonic(), message))
+                record.answers.append(result)
 
     def _on_finish(self, seq: int) -> None:
         with self._lock:
@@ -270,8 +241,10 @@ class RequestStream:
             if len(rec.answers) > 1:
                 stats.duplicates += 1
             got_ok_in_time = False
-            for at, message in rec.answers:
-                if isinstance(message, InferenceReply):
+            for result in rec.answers:
+                at = result.received_at
+                if result.reply is not None:
+                    message = result.reply
                     if message.seq != seq or message.tick != rec.tick:
                         stats.mismatched += 1
                         continue
@@ -289,61 +262,14 @@ class RequestStream:
                         or stats.checkpoint_ids[-1] != message.checkpoint_id
                     ):
                         stats.checkpoint_ids.append(message.checkpoint_id)
-                elif isinstance(message, ErrorReply):
-                    errors[message.code] += 1
+                    continue
+                errors[result.code] += 1
+                if result.error is not None:
                     if len(stats.error_messages) < MAX_ERROR_MESSAGES:
-                        stats.error_messages.append(
-                            (rec.sent, f"{message.code}: {message.message}")
-                        )
-                    if message.seq not in (None, seq):
+                        stats.error_messages.append((rec.sent, f"{result.code}: {result.message}"))
+                    if result.error.seq not in (None, seq):
                         stats.mismatched += 1
-                else:
-                    errors[str(message)] += 1
             stats.misses += not got_ok_in_time
         stats.errors = dict(errors)
         stats.latency_ms = percentiles(stats.latencies)
         return stats
-
-
-def metric_value(metrics_text: str, name: str, **labels: str) -> float:
-    """One sample from a Prometheus exposition (0 when absent)."""
-    want = ",".join(f'{k}="{v}"' for k, v in sorted(labels.items()))
-    for line in metrics_text.splitlines():
-        if line.startswith("#"):
-            continue
-        head, _, value = line.rpartition(" ")
-        metric, _, rest = head.partition("{")
-        if metric == name and rest.rstrip("}") == want:
-            return float(value)
-    return 0.0
-
-
-# Results sink ----------------------------------------------------------------------------------
-
-
-class Report:
-    """Numbers the suite gathers for the README table; written as JSON at the end of the session."""
-
-    def __init__(self) -> None:
-        self.sections: dict[str, dict[str, Any]] = {}
-        self._lock = threading.Lock()
-
-    def add(self, section: str, **values: Any) -> None:
-        with self._lock:
-            self.sections.setdefault(section, {}).update(values)
-
-    def count(self, section: str, key: str, n: int = 1) -> None:
-        with self._lock:
-            bucket = self.sections.setdefault(section, {})
-            bucket[key] = bucket.get(key, 0) + n
-
-    def write(self) -> Path | None:
-        if not self.sections:
-            return None
-        path = Path(os.environ.get(REPORT_ENV, DEFAULT_REPORT))
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(self.sections, indent=2, sort_keys=True, default=str))
-        except OSError:
-            return None
-        return path

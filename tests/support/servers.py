@@ -1,0 +1,89 @@
+"""Building blocks of the server fixtures: the test token, server settings, `diffuseloco serve` as
+a child process, and a fake robot's presence and telemetry on Zenoh."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from protocol import KeySpace, encode
+from protocol.messages import Telemetry
+from server.config import ServerSettings
+from server.process import ServerProcess, free_port
+
+TOKEN = "rel-token-7f3a9c2e51b84d06"  # distinctive, so a grep of logs and bodies finds any leak
+
+
+def auth(token: str = TOKEN) -> dict[str, str]:
+    return {"Authorization": f"Bearer {token}"}
+
+
+def server_settings(ckpt_dir: Path, endpoint: str, **overrides: Any) -> ServerSettings:
+    """An in-process server on `a.onnx` in `ckpt_dir`, listening on `endpoint`, any HTTP port;
+    `overrides` are `ServerSettings` fields (`server_id` is each suite's own)."""
+    values: dict[str, Any] = {
+        "checkpoint": "a.onnx",
+        "checkpoint_dir": ckpt_dir,
+        "http_port": 0,
+        "zenoh_listen": endpoint,
+        "api_token": TOKEN,
+        "warmup_runs": 1,
+    }
+    values.update(overrides)
+    if values.get("zenoh_mode") == "client":
+        values.pop("zenoh_listen", None)
+    return ServerSettings(**values)
+
+
+def serve_process(ckpt_dir: Path, zenoh_listen: str, log_path: Path, **flags: Any) -> ServerProcess:
+    """`diffuseloco serve` as a child process (what a deployment runs) on `a.onnx`, at DEBUG, logs
+    to a file; `flags` become `--name value` options (`http_port` defaults to a free port)."""
+    http_port = flags.pop("http_port", None) or free_port()
+    args = [a for name, value in flags.items() for a in (f"--{name.replace('_', '-')}", str(value))]
+    return ServerProcess(
+        "a.onnx",
+        ckpt_dir,
+        zenoh_listen,
+        http_port,
+        token=TOKEN,
+        server_id="srv-proc",
+        log_level="DEBUG",
+        args=tuple(args),
+        env={"DIFFUSELOCO_WARMUP_RUNS": "1"},
+        log_path=log_path,
+    )
+
+
+def declare_robot(session: Any, robot_id: str) -> Any:
+    """Hold `robot_id`'s liveliness token as a robot does (the server lists only such robots).
+    Keep the returned token referenced for as long as the robot should be present."""
+    return session.liveliness().declare_token(KeySpace().robot_alive(robot_id))
+
+
+def publish_telemetry(
+    session: Any,
+    robot_id: str,
+    *,
+    vx: float = 0.3,
+    goal_vx: float = 0.4,
+    mode: str = "policy",
+    latency_ms: float = 3.0,
+    tick: int = 1,
+) -> None:
+    """Publish one robot telemetry sample the way a robot would."""
+    telemetry = Telemetry(
+        robot_id=robot_id,
+        tick=tick,
+        time=time.time(),
+        base_lin_vel=np.array([vx, 0.0, 0.0], np.float32),
+        base_ang_vel=np.array([0.0, 0.0, 0.1], np.float32),
+        goal=np.array([goal_vx, 0.0, 0.27], np.float32),
+        contacts=[True, False, False, True],
+        mode=mode,
+        latency_ms=latency_ms,
+        deadline_misses=0,
+    )
+    session.put(KeySpace().telemetry(robot_id), encode(telemetry))
