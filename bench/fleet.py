@@ -7,8 +7,9 @@ The server is `diffuseloco serve --insecure-local` in its own process (its GIL i
 shipped checkpoint (`--checkpoint`, default checkpoints/go1_walk.onnx, else the shipped run
 exported to a temporary file with the current exporter). A client process simulates N robots:
 one thread sends each robot's `InferenceRequest` (h=8 histories, ~1.5 KB, encoded before the run)
-every 20 ms (phases staggered evenly) with a 20 ms deadline, as a non-blocking get on the robot's
-declared querier; replies land in Zenoh callbacks and are decoded after the run. Per request: the round trip (send -> reply), and a deadline miss when no
+every 20 ms (phases staggered evenly) with a 20 ms deadline, as a non-blocking query of the robot's
+`InferenceClient` (the robot loop's own path); each reply is classified in its Zenoh callback.
+Per request: the round trip (send -> reply), and a deadline miss when no
 valid reply arrived within 20 ms (late, error reply such as OVERLOADED / DEADLINE_EXPIRED, or
 none). Server configurations: batching on (max_batch 32 and 64, max_wait 1 ms) and off
 (max_batch 1); one inference worker unless the configuration says otherwise. Both processes share
@@ -27,6 +28,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -108,41 +110,32 @@ def make_requests(robots: int, history: int, seed: int = 0) -> list[tuple]:
 
 
 class Tally:
-    """Sends and raw replies (decoded after the run, so the client spends its CPU on sending)."""
+    """Send times (time.monotonic()) and classified answers per (robot, seq)."""
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
         self.sent: dict[tuple[int, int], float] = {}
-        self.replies: list[tuple[tuple[int, int], float, bytes, bool]] = []
+        self.replies: list[tuple[tuple[int, int], Any]] = []  # (robot, seq), InferenceResult
 
-    def reply(self, key: tuple[int, int], payload: bytes, is_ok: bool) -> None:
-        now = time.perf_counter()
+    def reply(self, key: tuple[int, int], result: Any) -> None:
         with self.lock:
-            self.replies.append((key, now, payload, is_ok))
+            self.replies.append((key, result))
 
     def summary(self) -> dict:
-        from protocol import ErrorReply, InferenceReply
-        from protocol.codec import decode_any
-        from protocol.errors import ProtocolError
-
         rtt, ok, errors, batch, infer = [], set(), {}, [], []
-        for key, now, payload, is_ok in self.replies:
+        for key, result in self.replies:
             sent = self.sent.get(key)
             if sent is None:
                 continue
-            try:
-                message = decode_any(payload)
-            except ProtocolError:
-                message = None
-            if is_ok and isinstance(message, InferenceReply):
-                rtt.append((now - sent) * 1e3)
-                if now - sent <= DEADLINE_S:
+            if result.reply is not None:
+                elapsed = result.received_at - sent
+                rtt.append(elapsed * 1e3)
+                if elapsed <= DEADLINE_S:
                     ok.add(key)
-                batch.append(message.batch_size)
-                infer.append(message.infer_ms)
+                batch.append(result.reply.batch_size)
+                infer.append(result.reply.infer_ms)
             else:
-                code = message.code if isinstance(message, ErrorReply) else "transport"
-                errors[code] = errors.get(code, 0) + 1
+                errors[result.code] = errors.get(result.code, 0) + 1
         arr = np.asarray(rtt)
         sent = len(self.sent)
         return {
@@ -164,11 +157,11 @@ def drive(endpoint: str, robots: int, duration: float, warmup: float, history: i
     Every request is encoded before the run (its deadline is its planned send time + 20 ms, as
     a robot's tick clock would set it), so the client's CPU goes to sending, not to msgpack.
     """
-    import zenoh
-
     from protocol import InferenceRequest, KeySpace
     from protocol.codec import encode
     from protocol.session import ZenohConfig, open_session
+    from robot_client.inference_client import InferenceClient
+    from robot_client.request_stream import wait_for_server
 
     keys = KeySpace(PREFIX)
     data = make_requests(robots, history)
@@ -179,16 +172,8 @@ def drive(endpoint: str, robots: int, duration: float, warmup: float, history: i
         (period * (k + r / robots), r, k + 1) for r in range(robots) for k in range(per_robot)
     )
     with open_session(ZenohConfig(mode="peer", connect=(endpoint,))) as session:
-        _wait_ready(session, keys, data[0], history)
-        queriers = [
-            session.declare_querier(
-                keys.infer(f"bench-{r}"),
-                target=zenoh.QueryTarget.BEST_MATCHING,
-                consolidation=zenoh.ConsolidationMode.NONE,
-                timeout=QUERY_TIMEOUT_S,
-            )
-            for r in range(robots)
-        ]
+        wait_for_server(session, keys, history, timeout=60.0, robot_id="bench-ready")
+        clients = [InferenceClient(session, keys, f"bench-{r}") for r in range(robots)]
         lead = 0.2 + 20e-6 * len(plan)  # time to encode everything below
         start = time.perf_counter() + lead
         wall0 = time.time() + lead
@@ -208,50 +193,19 @@ def drive(endpoint: str, robots: int, duration: float, warmup: float, history: i
             if delay > 0:
                 time.sleep(delay)
             key = (r, seq)
-
-            def on_reply(reply, key=key) -> None:
-                is_ok = reply.ok is not None
-                body = reply.ok.payload if is_ok else reply.err.payload
-                tally.reply(key, body.to_bytes(), is_ok)
-
             if due >= t_rec:
                 with tally.lock:
-                    tally.sent[key] = time.perf_counter()
-            queriers[r].get(zenoh.handlers.Callback(on_reply), payload=payload)
+                    tally.sent[key] = time.monotonic()
+            clients[r].send(
+                payload, QUERY_TIMEOUT_S, lambda result, key=key: tally.reply(key, result)
+            )
         time.sleep(QUERY_TIMEOUT_S + 0.05)  # let the last replies (and timeouts) arrive
         cpu1 = os.times()
-        for querier in queriers:
-            querier.undeclare()
     client_cpu = (cpu1.user + cpu1.system - cpu0.user - cpu0.system) / (
         duration + warmup + QUERY_TIMEOUT_S
     )
     with tally.lock:
         return {"robots": robots, **tally.summary(), "client_cpu": client_cpu}
-
-
-def _wait_ready(session, keys, sample, history: int, timeout: float = 60.0) -> None:
-    """Retry a request until the server answers (routes and the model come up after start)."""
-    import zenoh
-
-    from protocol import InferenceRequest
-    from protocol.codec import encode
-
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        now = time.time()
-        req = InferenceRequest("bench-ready", 1, 1, now, now + 1.0, *sample)
-        replies = list(
-            session.get(
-                keys.infer("bench-ready"),
-                payload=encode(req),
-                target=zenoh.QueryTarget.BEST_MATCHING,
-                timeout=1.0,
-            )
-        )
-        if any(r.ok is not None for r in replies):
-            return
-        time.sleep(0.2)
-    raise TimeoutError("the server did not answer within 60 s")
 
 
 def headline(rows: list[dict]) -> dict[str, int]:

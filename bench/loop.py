@@ -67,12 +67,11 @@ def collection_speed(transitions: int) -> dict:
 
 
 def zenoh_overhead(checkpoint: Path, calls: int, workdir: Path) -> dict:
-    import zenoh
-
-    from bench.fleet import CONFIGS, PREFIX, _wait_ready, make_requests, start_server
-    from protocol import InferenceReply, InferenceRequest, KeySpace
-    from protocol.codec import decode, encode
+    from bench.fleet import CONFIGS, PREFIX, make_requests, start_server
+    from protocol import InferenceRequest, KeySpace
     from protocol.session import ZenohConfig, open_session
+    from robot_client.inference_client import InferenceClient
+    from robot_client.request_stream import wait_for_server
     from server.engine import EngineConfig, InferenceEngine, NoiseSource
 
     engine = InferenceEngine.from_path(checkpoint, EngineConfig())
@@ -90,21 +89,18 @@ def zenoh_overhead(checkpoint: Path, calls: int, workdir: Path) -> dict:
     try:
         keys = KeySpace(PREFIX)
         with open_session(ZenohConfig(mode="peer", connect=(server.zenoh_listen,))) as session:
-            _wait_ready(session, keys, (states, actions, goals), engine.history)
-            querier = session.declare_querier(
-                keys.infer("bench-0"), target=zenoh.QueryTarget.BEST_MATCHING
-            )
+            wait_for_server(session, keys, engine.history, timeout=60.0, robot_id="bench-ready")
+            client = InferenceClient(session, keys, "bench-0")
             for seq in range(1, calls + 21):
                 now = time.time()
                 req = InferenceRequest("bench-0", seq, seq, now, now + 1.0, states, actions, goals)
                 t0 = time.perf_counter()
-                replies = list(querier.get(payload=encode(req)))
-                reply = decode(replies[0].ok.payload.to_bytes(), InferenceReply)
+                (result,) = client.query(req, timeout=1.0)
                 elapsed = time.perf_counter() - t0
-                if seq > 20 and reply.seq == seq:
+                reply = result.reply
+                if seq > 20 and reply is not None and reply.seq == seq:
                     remote.append(elapsed)
                     server_infer.append(reply.infer_ms / 1e3)
-            querier.undeclare()
     finally:
         server.stop(timeout=10.0)
     loc, rem, srv = summarize_ms(local), summarize_ms(remote), summarize_ms(server_infer)

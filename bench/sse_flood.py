@@ -19,7 +19,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import zenoh
 
 from protocol import InferenceRequest, KeySpace, encode
 from protocol.messages import Telemetry
@@ -63,6 +62,9 @@ def _telemetry(session, stop: threading.Event) -> None:  # type: ignore[no-untyp
 
 
 def _latencies(session, history: int, duration: float) -> list[float]:  # type: ignore[no-untyped-def]
+    from robot_client.inference_client import InferenceClient
+
+    client = InferenceClient(session, KEYS, "bench")
     rng = np.random.default_rng(0)
     out, seq = [], 0
     end = time.monotonic() + duration
@@ -76,16 +78,7 @@ def _latencies(session, history: int, duration: float) -> list[float]:  # type: 
             np.tile(np.array([0.3, 0.0, 0.27], np.float32), (history, 1)),
         )  # fmt: skip
         t0 = time.perf_counter()
-        replies = list(
-            session.get(
-                KEYS.infer("bench"),
-                payload=encode(req),
-                target=zenoh.QueryTarget.BEST_MATCHING,
-                consolidation=zenoh.ConsolidationMode.NONE,
-                timeout=1.0,
-            )
-        )
-        if any(r.ok is not None for r in replies):
+        if any(result.ok for result in client.query(req, timeout=1.0)):
             out.append((time.perf_counter() - t0) * 1e3)
         time.sleep(max(0.0, 0.02 - (time.perf_counter() - t0)))
     return out

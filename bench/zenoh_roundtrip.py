@@ -3,8 +3,9 @@
     .venv/bin/python bench/zenoh_roundtrip.py --calls 2000 --json bench/results/zenoh_roundtrip.json
 
 A responder process declares a queryable that decodes the request and answers with an encoded
-reply of n=4 actions (no inference), so the figure is transport + codec only. Prints a markdown
-table; both `session.get` and a declared querier are measured in the same run.
+reply of n=4 actions (no inference), so the figure is transport + codec only. The query is the
+robot's own: `InferenceClient.query` (robot_client/inference_client.py: one `session.get` with the
+server's target and consolidation, the reply decoded and classified). Prints a markdown table.
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ def _summary(samples_ms: list[float]) -> dict[str, float]:
 
 
 def main(calls: int, json_path: str | None) -> dict:
-    import zenoh
+    from robot_client.inference_client import InferenceClient
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     ready, stop = mp.Event(), mp.Event()
@@ -84,35 +85,17 @@ def main(calls: int, json_path: str | None) -> dict:
     results: dict[str, dict[str, float]] = {}
     try:
         with open_session(ZenohConfig(connect=(endpoint,))) as session:
-            key = keys.infer("bench-0")
-            for _ in range(100):  # routes appear a moment after connecting
-                if list(session.get(key, payload=encode(_request(0)), timeout=1.0)):
-                    break
-                time.sleep(0.05)
-            for name in ("session.get", "querier"):
-                querier = (
-                    session.declare_querier(key, target=zenoh.QueryTarget.BEST_MATCHING)
-                    if name == "querier"
-                    else None
-                )
-                samples = []
-                for seq in range(calls + 50):
-                    data = encode(_request(seq))
-                    start = time.perf_counter()
-                    replies = (
-                        list(querier.get(payload=data))
-                        if querier
-                        else list(
-                            session.get(key, payload=data, target=zenoh.QueryTarget.BEST_MATCHING)
-                        )
-                    )
-                    reply = decode(replies[0].ok.payload.to_bytes(), InferenceReply)
-                    elapsed = (time.perf_counter() - start) * 1e3
-                    if reply.seq == seq and seq >= 50:  # first 50 are warm-up
-                        samples.append(elapsed)
-                results[name] = _summary(samples)
-                if querier:
-                    querier.undeclare()
+            client = InferenceClient(session, keys, "bench-0")
+            client.wait_until_reachable(30.0)  # routes appear a moment after connecting
+            samples = []
+            for seq in range(calls + 50):
+                data = encode(_request(seq))
+                start = time.perf_counter()
+                answers = client.query(data, timeout=1.0)
+                elapsed = (time.perf_counter() - start) * 1e3
+                if answers and answers[0].ok and answers[0].reply.seq == seq and seq >= 50:
+                    samples.append(elapsed)  # the first 50 are warm-up
+            results["InferenceClient.query"] = _summary(samples)
     finally:
         stop.set()
         proc.join(10)

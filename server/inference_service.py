@@ -15,7 +15,8 @@ Replicas: the queryable is declared `complete=True` on `<prefix>/policy/infer/*`
 `QueryTarget.BEST_MATCHING` (zenoh-python 1.10 has no `ANY`), Zenoh then delivers each query to one
 complete queryable, so N replicas on one network answer each request exactly once; with
 `complete=False` every replica would answer (measured: 2 replies per get with two replicas).
-Robots should also `get` with `consolidation=ConsolidationMode.NONE` so nothing is merged away.
+Robots also `get` with `consolidation=ConsolidationMode.NONE` so nothing is merged away (robot_client/
+inference_client.py is the one client that does).
 
 An OVERLOADED reply is sent from the Zenoh callback before any decoding, so its `seq` is None (the
 robot matches it to its own `get`); every other error reply echoes `seq` once the request decoded.

@@ -35,6 +35,7 @@ from protocol import ErrorCode, ErrorReply, Goal, InferenceReply, KeySpace, enco
 from protocol.codec import MAX_PAYLOAD_BYTES
 from protocol.messages import Telemetry
 from protocol.session import ZenohConfig, open_session
+from robot_client.inference_client import InferenceClient
 from robot_client.plan_buffer import Plan, PlanBuffer, Verdict
 from robot_client.request_stream import make_request, wait_for_server
 from server.process import ServerProcess, free_port
@@ -290,7 +291,7 @@ def test_unicode_robot_ids_in_payload_and_key(live: Live) -> None:
     for bad_key in (f"{KEYS.prefix}/policy/infer/a#b", f"{KEYS.prefix}/policy/infer/"):
         live.counts["unicode_id"] += 1
         with pytest.raises(zenoh.ZError):
-            live.session.get(bad_key, payload=b"x", timeout=1.0)
+            query(live.session, bad_key, b"x", timeout=1.0)
     live.assert_clean()
 
 
@@ -339,7 +340,7 @@ def test_concurrent_burst_of_bad_input(live: Live) -> None:
     n = 300
     payloads = [b"\xc1", with_field(version=2), with_array("states", shape=[1, 1])]
 
-    def on_reply(i: int, _reply: Any) -> None:
+    def on_result(i: int, _result: Any) -> None:
         with lock:
             answers[i] += 1
 
@@ -349,15 +350,12 @@ def test_concurrent_burst_of_bad_input(live: Live) -> None:
             if done[0] == n:
                 finished.set()
 
+    client = InferenceClient(live.session, KEYS, FUZZ_ID)
     for i in range(n):
-        live.session.get(
-            KEYS.infer(FUZZ_ID),
-            zenoh.handlers.Callback(lambda r, i=i: on_reply(i, r), on_done),
-            payload=payloads[i % len(payloads)],
-            target=zenoh.QueryTarget.BEST_MATCHING,
-            consolidation=zenoh.ConsolidationMode.NONE,
-            timeout=10.0,
+        sent = client.send(
+            payloads[i % len(payloads)], 10.0, lambda r, i=i: on_result(i, r), on_done
         )
+        assert sent, f"query {i} not sent"
     assert finished.wait(20.0), f"{n - done[0]} queries never ended"
     live.counts["concurrent_burst"] += n
     assert len(answers) == n and set(answers.values()) == {1}, answers.most_common(3)
