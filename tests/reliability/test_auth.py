@@ -191,7 +191,6 @@ def test_acl_only_the_server_answers_and_sets_goals_with_the_real_parts(
     from robot_client.config import RobotClientConfig
     from robot_client.loop import RobotClient
     from server.runner import start_server
-    from tests.reliability.conftest import SERVER_ID
     from tests.support.servers import server_settings
     from tests.support.zenoh_acl import load_make_acl
 
@@ -207,7 +206,7 @@ def test_acl_only_the_server_answers_and_sets_goals_with_the_real_parts(
     settings = server_settings(
         ckpt_dir,
         zenoh_endpoint,
-        server_id=SERVER_ID,
+        server_id="srv-rel",
         zenoh_mode="client",
         zenoh_connect=zenoh_endpoint,
         zenoh_config=client_conf("server").config_file,

@@ -3,8 +3,9 @@ Zenoh router restarted, a server slower than the deadline, and checkpoint swaps 
 
 For each: what the robot did (ticks per mode, the longest fallback), that no action was applied
 to a tick its plan was not made for and no request was answered twice (the robot's ledger, see
-robot_harness.py), and that the server's state is intact afterwards. The checkpoints are random
-(untrained): the robot falls and restarts episodes, which is reported, not judged.
+tests/support/robot_harness.py), and that the server's state is intact afterwards. The
+checkpoints are random (untrained): the robot falls and restarts episodes, which is reported,
+not judged.
 """
 
 from __future__ import annotations
@@ -19,9 +20,9 @@ import pytest
 import zenoh
 
 from protocol.session import ZenohConfig
-from tests.reliability.robot_harness import InstrumentedRobot
-from tests.reliability.stream_process import StreamProcess
+from tests.support.robot_harness import InstrumentedRobot
 from tests.support.servers import auth
+from tests.support.stream_process import StreamProcess
 
 GOAL = {"vx": 0.4, "yaw_rate": 0.1, "height": 0.27}
 

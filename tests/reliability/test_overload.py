@@ -14,8 +14,8 @@ from typing import Any
 
 from protocol import ErrorReply, InferenceReply, KeySpace, encode
 from robot_client.request_stream import make_request
-from tests.reliability.stream_process import StreamProcess
 from tests.support.queries import query
+from tests.support.stream_process import StreamProcess
 
 KEYS = KeySpace()
 QUEUE, BATCH, EXTRA_S = 16, 4, 0.015

@@ -39,10 +39,10 @@ from robot_client.inference_client import InferenceClient
 from robot_client.plan_buffer import Plan, PlanBuffer, Verdict
 from robot_client.request_stream import make_request, wait_for_server
 from server.process import ServerProcess, free_port
-from tests.reliability.stream_process import StreamProcess
 from tests.support.queries import query
 from tests.support.report import metric_value
 from tests.support.servers import serve_process
+from tests.support.stream_process import StreamProcess
 
 KEYS = KeySpace()
 FUZZ_ID = "fuzz-1"

@@ -5,7 +5,7 @@ Python work can starve them (one GIL per process): they measure what separate ro
     ...
     stats = streams.stop()          # one StreamStats dict per robot
 
-    python -m tests.reliability.stream_process --endpoint tcp/127.0.0.1:7447 --robots r0,r1
+    python -m tests.support.stream_process --endpoint tcp/127.0.0.1:7447 --robots r0,r1
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from robot_client.request_stream import CONTROL_PERIOD_S, RequestStream, wait_fo
 
 
 def _streams_main(argv: list[str] | None = None) -> int:
-    """`python -m tests.reliability.stream_process --endpoint E --robots a,b --rate 50 --history 8`:
+    """`python -m tests.support.stream_process --endpoint E --robots a,b --rate 50 --history 8`:
     stream until stdin closes (or `--seconds` pass), then print every stream's stats as JSON."""
     import argparse
     import sys
@@ -87,7 +87,7 @@ class StreamProcess:
 
         repo = Path(__file__).resolve().parents[2]
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "tests.reliability.stream_process", *self.args],
+            [sys.executable, "-m", "tests.support.stream_process", *self.args],
             cwd=repo,
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
