@@ -18,6 +18,7 @@ import pytest
 import zenoh
 
 from protocol.keys import KeySpace
+from tests.support.waiting import wait_until
 
 REPO = Path(__file__).resolve().parents[2]
 ZENOH_DIR = REPO / "deploy" / "zenoh"
@@ -191,15 +192,6 @@ def _client(endpoint: str, config_file: Path | None = None, **overrides: Any) ->
     return zenoh.open(config)
 
 
-def _wait_for(predicate: Any, timeout: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return predicate()
-
-
 @pytest.fixture
 def acl_router(tmp_path: Path, zenoh_endpoint: str, deploy: Any) -> Iterator[tuple[str, Path]]:
     """A router from make_acl.py's output for robots go1-0 and go1-1; yields the endpoint and
@@ -253,11 +245,11 @@ def test_acl_lets_each_robot_speak_only_for_itself(acl_router: tuple[str, Path])
         # session-local queries without the router), so the router's part is seen from go1-1:
         # it hears the server and never go1-0's forged queryable.
         replies: list[bytes] = []
-        assert _wait_for(lambda: b"plan" in (replies.extend(ask(robot, "go1-0")) or replies)), (
+        assert wait_until(lambda: b"plan" in (replies.extend(ask(robot, "go1-0")) or replies)), (
             "robot got no inference reply"
         )
         other_replies: list[bytes] = []
-        assert _wait_for(lambda: bool(other_replies.extend(ask(other, "go1-1")) or other_replies))
+        assert wait_until(lambda: bool(other_replies.extend(ask(other, "go1-1")) or other_replies))
         for _ in range(3):
             other_replies.extend(ask(other, "go1-1"))
         assert set(other_replies) == {b"plan"}
@@ -266,7 +258,7 @@ def test_acl_lets_each_robot_speak_only_for_itself(acl_router: tuple[str, Path])
         robot.put(KEYS.goal("go1-1"), b"from-robot")  # robots may not set goals
         robot.put(KEYS.telemetry("go1-1"), b"forged")  # speaking for another robot
         robot.put(KEYS.telemetry("go1-0"), b"telemetry")
-        assert _wait_for(lambda: got.get("goal-0") and got.get("telemetry"))
+        assert wait_until(lambda: got.get("goal-0") and got.get("telemetry"))
         time.sleep(0.3)
         assert got["goal-0"] == [b"from-server"]
         assert "goal-1" not in got
@@ -324,7 +316,7 @@ def test_mutual_tls_with_the_example_configs(dev_certs: Path, zenoh_endpoint: st
         sub = sessions[1].declare_subscriber(
             KEYS.telemetry("go1-0"), lambda s: got.append(s.payload.to_bytes())
         )
-        assert _wait_for(lambda: sessions[0].put(KEYS.telemetry("go1-0"), b"t") or bool(got))
+        assert wait_until(lambda: sessions[0].put(KEYS.telemetry("go1-0"), b"t") or bool(got))
         del sub
         # Without a client certificate (mTLS), and over plain TCP, the router refuses.
         with pytest.raises(zenoh.ZError):

@@ -5,7 +5,6 @@ live in tests/support (`servers`, `queries`, `report`); the load generator is
 
 from __future__ import annotations
 
-import contextlib
 import shutil
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -15,7 +14,7 @@ import pytest
 
 from server.process import ServerProcess
 from tests.support.report import Report
-from tests.support.servers import serve_process, server_settings
+from tests.support.servers import serve_process, server_starter
 
 SERVER_ID = "srv-rel"
 _REPORT = Report()
@@ -59,16 +58,7 @@ def ckpt_dir(tmp_path: Path, tiny_checkpoints: tuple[Path, Path]) -> Path:
 @pytest.fixture
 def server_factory(ckpt_dir: Path, zenoh_endpoint: str) -> Iterator[Callable[..., Any]]:
     """Start in-process servers (`start_server`); all stop at teardown."""
-    from server.runner import start_server
-
-    with contextlib.ExitStack() as stack:
-
-        def start(**overrides: Any) -> Any:
-            directory = overrides.pop("ckpt_dir", ckpt_dir)
-            endpoint = overrides.pop("endpoint", zenoh_endpoint)
-            settings = server_settings(directory, endpoint, **{"server_id": SERVER_ID, **overrides})
-            return stack.enter_context(start_server(settings))
-
+    with server_starter(ckpt_dir, zenoh_endpoint, SERVER_ID) as start:
         yield start
 
 

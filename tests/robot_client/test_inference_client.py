@@ -166,26 +166,23 @@ def test_send_without_a_queryable_only_finishes(client: InferenceClient) -> None
     assert done.wait(5.0) and got == []
 
 
-def test_remote_policy_reports_a_timeout_as_a_transport_failure(
-    answering, zenoh_connector: ZenohConfig
+@pytest.mark.parametrize(
+    ("behaviour", "timeout", "message"),
+    [
+        # It used to decode Zenoh's `Timeout` as a server error and call it undecodable.
+        ("nothing", 0.3, r"^transport failure: Timeout"),
+        ("error", 2.0, r"^server error \[overloaded\] queue full"),
+    ],
+)
+def test_remote_policy_says_what_went_wrong(
+    answering, zenoh_connector: ZenohConfig, behaviour: str, timeout: float, message: str
 ) -> None:
-    """It used to decode Zenoh's `Timeout` as a server error and call it undecodable."""
-    answering("nothing")
+    answering(behaviour)
     with open_session(zenoh_connector) as session:
-        policy = RemotePolicy(session, KEYS, history=8, horizon=4, timeout=0.3)
+        policy = RemotePolicy(session, KEYS, history=8, horizon=4, timeout=timeout)
         policy.wait_until_served(10.0)
         request = make_request("eval")
-        with pytest.raises(RemotePolicyError, match=r"^transport failure: Timeout"):
-            policy(request.states, request.actions, request.goals)
-
-
-def test_remote_policy_raises_the_server_error(answering, zenoh_connector: ZenohConfig) -> None:
-    answering("error")
-    with open_session(zenoh_connector) as session:
-        policy = RemotePolicy(session, KEYS, history=8, horizon=4, timeout=2.0)
-        policy.wait_until_served(10.0)
-        request = make_request("eval")
-        with pytest.raises(RemotePolicyError, match=r"server error \[overloaded\] queue full"):
+        with pytest.raises(RemotePolicyError, match=message):
             policy(request.states, request.actions, request.goals)
 
 

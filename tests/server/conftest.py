@@ -1,18 +1,16 @@
-"""Fixtures for server tests: checkpoints, an in-process server on loopback, a robot session.
-Helpers live in tests/support (`servers`, `queries`, `onnx_models`)."""
+"""Fixtures for server tests: checkpoints and in-process servers on loopback (the robot session is
+in tests/conftest.py). Helpers live in tests/support (`servers`, `queries`, `onnx_models`)."""
 
 from __future__ import annotations
 
-import contextlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
 
 import pytest
 
-from server.runner import RunningServer, start_server
+from server.runner import RunningServer
 from tests.support.onnx_models import build_checkpoint
-from tests.support.servers import server_settings
+from tests.support.servers import server_starter
 
 SERVER_ID = "srv-test"
 
@@ -40,15 +38,7 @@ def ckpt_dir(tmp_path: Path) -> Path:
 @pytest.fixture
 def server_factory(ckpt_dir: Path, zenoh_endpoint: str) -> Iterator[Callable[..., RunningServer]]:
     """Start servers (same checkpoint dir and Zenoh endpoint unless overridden); all stop at teardown."""
-    with contextlib.ExitStack() as stack:
-
-        def start(**overrides: Any) -> RunningServer:
-            directory = overrides.pop("ckpt_dir", ckpt_dir)
-            settings = server_settings(
-                directory, zenoh_endpoint, **{"server_id": SERVER_ID, **overrides}
-            )
-            return stack.enter_context(start_server(settings))
-
+    with server_starter(ckpt_dir, zenoh_endpoint, SERVER_ID) as start:
         yield start
 
 

@@ -3,7 +3,9 @@ a child process, and a fake robot's presence and telemetry on Zenoh."""
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +15,7 @@ from protocol import KeySpace, encode
 from protocol.messages import Telemetry
 from server.config import ServerSettings
 from server.process import ServerProcess, free_port
+from server.runner import RunningServer, start_server
 
 TOKEN = "rel-token-7f3a9c2e51b84d06"  # distinctive, so a grep of logs and bodies finds any leak
 
@@ -36,6 +39,23 @@ def server_settings(ckpt_dir: Path, endpoint: str, **overrides: Any) -> ServerSe
     if values.get("zenoh_mode") == "client":
         values.pop("zenoh_listen", None)
     return ServerSettings(**values)
+
+
+@contextlib.contextmanager
+def server_starter(
+    ckpt_dir: Path, endpoint: str, server_id: str
+) -> Iterator[Callable[..., RunningServer]]:
+    """`start(**overrides)` starts an in-process server (`ckpt_dir` and `endpoint` may be
+    overridden too); every one started stops when the block ends."""
+    with contextlib.ExitStack() as stack:
+
+        def start(**overrides: Any) -> RunningServer:
+            directory = overrides.pop("ckpt_dir", ckpt_dir)
+            at = overrides.pop("endpoint", endpoint)
+            settings = server_settings(directory, at, **{"server_id": server_id, **overrides})
+            return stack.enter_context(start_server(settings))
+
+        yield start
 
 
 def serve_process(ckpt_dir: Path, zenoh_listen: str, log_path: Path, **flags: Any) -> ServerProcess:
