@@ -5,8 +5,10 @@
         summary = client.run(duration=10.0)     # RunSummary, with one TickRecord per tick
 
 Modules: `loop` (the tick), `plan_buffer` (plans by start tick), `modes` (POLICY / PLAN_BUFFER /
-SAFE), `clock` (real time vs lockstep), `transport` (Zenoh), `recorder` (`diffuseloco record`),
-`demo` (`diffuseloco demo`), `cli`. Heavy dependencies (mujoco, zenoh, zarr) load on first use.
+SAFE), `clock` (real time vs lockstep), `inference_client` (the one inference query: send it,
+classify each answer), `transport` (Zenoh), `remote_policy` (a served checkpoint for evaluation),
+`request_stream` (a load generator), `recorder` (`diffuseloco record`), `demo` (`diffuseloco
+demo`), `cli`. Heavy dependencies (mujoco, zenoh, zarr) load on first use.
 """
 
 from robot_client.config import DEFAULT_GOAL, RobotClientConfig

@@ -186,6 +186,14 @@ def test_remote_policy_says_what_went_wrong(
             policy(request.states, request.actions, request.goals)
 
 
+def test_remote_policy_is_a_served_policy() -> None:
+    """What `diffuseloco eval --via zenoh` reports about the serving is typed, not getattr'd."""
+    from sim.evaluation.policies import SequencePolicy, ServedPolicy
+
+    policy = RemotePolicy(None, KEYS, history=8, horizon=4)
+    assert isinstance(policy, ServedPolicy) and isinstance(policy, SequencePolicy)
+
+
 def test_classify_without_zenoh() -> None:
     request = make_request("go1-0", seq=2)
     now = time.monotonic()
