@@ -5,8 +5,9 @@ process for M minutes; samples the server's RSS, counts errors and misses, and c
     .venv/bin/python -m scripts.soak --minutes 3 --streams 16 --checkpoint runs/x/model.onnx \\
         --json runs/soak/soak.json
 
-The load generator is `robot_client/request_stream.py`, the reliability suite's too. Every window (default 30 s) prints one row: requests, OK replies, error replies by code,
-misses (no OK reply within the 20 ms deadline), duplicates, p50/p99/max round trip, server RSS.
+The load generator is `robot_client/request_stream.py`, the reliability suite's too. Every window
+(default 30 s) prints one row: requests, OK replies, error replies by code, misses (no OK reply
+within the 20 ms deadline), duplicates, p50/p99/max round trip, server RSS.
 The verdict at the end: no error replies outside machine stalls, no duplicates or lost requests,
 p99 within the deadline, and RSS growth from the end of the first window to the end under
 `--max-growth-mb`; `passed_strict` also asks for no error replies at all. A machine stall is one
