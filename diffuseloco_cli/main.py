@@ -14,6 +14,7 @@ import os
 import sys
 from collections.abc import Sequence
 
+from protocol.settings import SettingsError
 from protocol.version import PACKAGE_VERSION, PROTOCOL_VERSION
 
 # Packages that contribute subcommands, in the order `--help` lists them.
@@ -66,7 +67,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except SettingsError as exc:  # a bad flag, variable or config-file value: one line, exit 2
+        print(f"diffuseloco {args.command}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

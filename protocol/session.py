@@ -14,7 +14,12 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
+
+from pydantic import Field, model_validator
+
+from protocol.keys import DEFAULT_PREFIX, KeySpace
+from protocol.settings import Settings
 
 ZENOH_MODES = ("peer", "client", "router")
 LOOPBACK_LISTEN = "tcp/127.0.0.1:0"  # a peer's listener when none is given
@@ -101,45 +106,41 @@ class ZenohConfig:
         return conf
 
 
-def add_zenoh_arguments(parser: Any) -> None:
-    """The `--zenoh-*` flags shared by `serve`, `robot`, `record` and `eval --via zenoh`."""
-    env = os.environ.get
-    parser.add_argument(
-        "--zenoh-mode",
-        default=env("DIFFUSELOCO_ZENOH_MODE", "peer"),
-        choices=("peer", "client"),
-        help="zenoh session mode (env DIFFUSELOCO_ZENOH_MODE)",
-    )
-    parser.add_argument(
-        "--zenoh-connect",
-        default=env("DIFFUSELOCO_ZENOH_CONNECT", ""),
-        help="comma-separated endpoints to connect to, e.g. tcp/127.0.0.1:7447 (env DIFFUSELOCO_ZENOH_CONNECT)",
-    )
-    parser.add_argument(
-        "--zenoh-listen",
-        default=env("DIFFUSELOCO_ZENOH_LISTEN", ""),
-        help="comma-separated endpoints to listen on; a peer without any listens on loopback "
-        "only (env DIFFUSELOCO_ZENOH_LISTEN)",
-    )
-    parser.add_argument(
-        "--zenoh-config",
-        default=env("DIFFUSELOCO_ZENOH_CONFIG", "") or None,
-        help="zenoh JSON5 config file for TLS, user/password, access control (env DIFFUSELOCO_ZENOH_CONFIG)",
-    )
-    parser.add_argument(
-        "--zenoh-prefix",
-        default=env("DIFFUSELOCO_ZENOH_PREFIX", "diffuseloco"),
-        help="key-expression prefix of every channel (env DIFFUSELOCO_ZENOH_PREFIX)",
-    )
+class ZenohSettings(Settings):
+    """The `--zenoh-*` settings shared by `serve`, `robot` and `record`."""
 
-
-def zenoh_config_from_args(args: Any) -> ZenohConfig:
-    return ZenohConfig.from_strings(
-        mode=args.zenoh_mode,
-        connect=args.zenoh_connect,
-        listen=args.zenoh_listen,
-        config_file=args.zenoh_config,
+    zenoh_mode: Literal["peer", "client", "router"] = Field(
+        "peer", description="zenoh session mode"
     )
+    zenoh_connect: str = Field(
+        "", description="comma-separated endpoints to connect to, e.g. tcp/127.0.0.1:7447"
+    )
+    zenoh_listen: str = Field(
+        "",
+        description="comma-separated endpoints to listen on; a peer without any listens on "
+        "loopback only",
+    )
+    zenoh_config: str | None = Field(
+        None, description="zenoh JSON5 config file for TLS, user/password, access control"
+    )
+    zenoh_prefix: str = Field(DEFAULT_PREFIX, description="key-expression prefix of every channel")
+
+    @model_validator(mode="after")
+    def _valid_zenoh(self) -> ZenohSettings:
+        self.zenoh()  # a bad endpoint or a missing config file fails here, naming it
+        self.keys()
+        return self
+
+    def zenoh(self) -> ZenohConfig:
+        return ZenohConfig.from_strings(
+            mode=self.zenoh_mode,
+            connect=self.zenoh_connect,
+            listen=self.zenoh_listen,
+            config_file=self.zenoh_config,
+        )
+
+    def keys(self) -> KeySpace:
+        return KeySpace(self.zenoh_prefix)
 
 
 @contextmanager

@@ -5,30 +5,24 @@
     diffuseloco record --out data/recorded.zarr --duration 60 --zenoh-connect tcp/127.0.0.1:7447
     diffuseloco demo                                   # server + control surface + one robot
 
-Every `robot` flag also reads an environment variable (compose sets them). Heavy imports (mujoco,
-zenoh, zarr) happen inside the command functions.
+Every flag also reads an environment variable `DIFFUSELOCO_<FLAG>` (compose sets them) and a key
+of a `--config-file` (flags win, then the environment); the settings are declared once, in
+robot_client.config.RobotSettings / RecordSettings and robot_client.demo.DemoConfig. Heavy imports
+(mujoco, zenoh, zarr) happen inside the command functions.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
-import socket
 import sys
 import threading
 from typing import Any
 
-from protocol import go1
-from protocol.session import add_zenoh_arguments, zenoh_config_from_args
-
-
-def _env(name: str, default: str) -> str:
-    """The option's default as a *string* from DIFFUSELOCO_<name>: argparse converts a string default
-    with the option's `type` only when that command runs, so a bad value is a one-line usage error
-    of that command (naming the option), never a traceback of every command."""
-    return os.environ.get(f"DIFFUSELOCO_{name}", default)
+from protocol.settings import add_arguments, from_args
+from robot_client.config import RecordSettings, RobotSettings
+from robot_client.demo import DemoConfig
 
 
 def stop_on_signals() -> threading.Event:
@@ -41,11 +35,6 @@ def stop_on_signals() -> threading.Event:
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
     return stop
-
-
-def _resolve_robot_id(value: str) -> str:
-    """`auto` names the robot after its host, so `docker compose --scale` gives distinct ids."""
-    return socket.gethostname() if value == "auto" else value
 
 
 def _rerun_missing(target: str, command: str) -> bool:
@@ -63,39 +52,18 @@ def _rerun_missing(target: str, command: str) -> bool:
 
 
 def _robot(args: argparse.Namespace) -> int:
-    if _rerun_missing(args.rerun, "robot"):
+    settings: RobotSettings = from_args(args)
+    if _rerun_missing(settings.rerun, "robot"):
         return 2
-    if args.video:
+    if settings.video:
         from sim.evaluation.video import prepare_gl
 
         prepare_gl()
     import zenoh
 
-    from robot_client.config import RobotClientConfig
     from robot_client.loop import RobotClient
 
-    try:
-        config = RobotClientConfig(
-            robot_id=_resolve_robot_id(args.robot_id),
-            zenoh=zenoh_config_from_args(args),
-            prefix=args.zenoh_prefix,
-            lockstep=args.lockstep,
-            realtime_factor=args.realtime_factor,
-            reply_timeout=args.reply_timeout,
-            startup_wait=args.startup_wait,
-            history=args.history,
-            default_goal=(0.0, 0.0, args.default_height),
-            seed=args.seed,
-            randomize=args.randomize,
-            episode_ticks=args.episode_ticks or None,
-            keep_records=False,
-            video_path=args.video or None,
-            rerun=args.rerun,
-            trusted_servers=tuple(t for t in args.trusted_servers.split(",") if t.strip()),
-        )
-    except ValueError as exc:
-        print(f"diffuseloco robot: {exc}", file=sys.stderr)
-        return 2
+    config = settings.client_config()
     stop = stop_on_signals()
     try:
         client = RobotClient(config, stop=stop)
@@ -108,10 +76,10 @@ def _robot(args: argparse.Namespace) -> int:
             f" x{config.realtime_factor:g}, h={config.history}; Ctrl-C stops",
             flush=True,
         )
-        summary = client.run(duration=args.duration or None, stop=stop)
+        summary = client.run(duration=settings.duration or None, stop=stop)
     print(summary.format())
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
+    if settings.summary_json:
+        with open(settings.summary_json, "w", encoding="utf-8") as fh:
             json.dump(summary.as_dict(), fh, indent=2)
     return 0
 
@@ -119,13 +87,14 @@ def _robot(args: argparse.Namespace) -> int:
 def _record(args: argparse.Namespace) -> int:
     from robot_client.recorder import record
 
+    settings: RecordSettings = from_args(args)
     stop = stop_on_signals()
-    print(f"recording every robot's state to {args.out}; Ctrl-C stops and writes", flush=True)
+    print(f"recording every robot's state to {settings.out}; Ctrl-C stops and writes", flush=True)
     result = record(
-        zenoh_config_from_args(args),
-        args.out,
-        duration=args.duration or None,
-        prefix=args.zenoh_prefix,
+        settings.zenoh(),
+        settings.out,
+        duration=settings.duration or None,
+        prefix=settings.zenoh_prefix,
         stop=stop,
     )
     print(json.dumps(result, indent=2))
@@ -133,24 +102,10 @@ def _record(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from robot_client.demo import DemoConfig, run_demo
+    from robot_client.demo import run_demo
 
-    if _rerun_missing(args.rerun, "demo"):
-        return 2
-    try:
-        config = DemoConfig(
-            checkpoint=args.checkpoint,
-            duration=args.duration or None,
-            http_port=args.http_port,
-            zenoh_port=args.zenoh_port,
-            robot_id=args.robot_id,
-            vx=args.vx,
-            realtime_factor=args.realtime_factor,
-            seed=args.seed,
-            rerun=args.rerun,
-        )
-    except ValueError as exc:
-        print(f"diffuseloco demo: {exc}", file=sys.stderr)
+    config: DemoConfig = from_args(args)
+    if _rerun_missing(config.rerun, "demo"):
         return 2
     return run_demo(config)
 
@@ -163,95 +118,18 @@ def register(sub: Any) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument(
-        "--robot-id",
-        default=_env("ROBOT_ID", "go1"),
-        help="robot id, or `auto` for the host name (env DIFFUSELOCO_ROBOT_ID)",
-    )
-    p.add_argument(
-        "--lockstep",
-        action="store_true",
-        default=_env("LOCKSTEP", "") not in ("", "0", "false"),
-        help="wait for every reply (deterministic) instead of the wall clock (env DIFFUSELOCO_LOCKSTEP)",
-    )
-    p.add_argument(
-        "--realtime-factor",
-        type=float,
-        default=_env("REALTIME_FACTOR", "1.0"),
-        help="simulated seconds per wall second in real-time mode (env DIFFUSELOCO_REALTIME_FACTOR)",
-    )
-    p.add_argument(
-        "--duration", type=float, default=0.0, help="simulated seconds; 0 = until Ctrl-C"
-    )
-    p.add_argument("--video", default="", help="write an MP4 of the run here (rendered at the end)")
-    p.add_argument(
-        "--rerun",
-        default="",
-        help="log the run for the Rerun viewer: FILE.rrd or a rerun+http:// viewer address (extra: rerun)",
-    )
-    p.add_argument("--seed", type=int, default=_env("SEED", "0"), help="episode e uses seed+e")
-    p.add_argument(
-        "--history",
-        type=int,
-        default=_env("HISTORY", "8"),
-        help="h tokens per request; must match the checkpoint (env DIFFUSELOCO_HISTORY)",
-    )
-    p.add_argument(
-        "--default-height",
-        type=float,
-        default=_env("DEFAULT_HEIGHT", str(go1.HOME_TRUNK_HEIGHT)),
-        help="base height (m) of the stand-in-place goal used until a goal arrives",
-    )
-    p.add_argument("--reply-timeout", type=float, default=5.0, help="s, lockstep wait per reply")
-    p.add_argument(
-        "--startup-wait",
-        type=float,
-        default=_env("STARTUP_WAIT", "10"),
-        help="s to wait for a reachable policy server before tick 0, then start in SAFE",
-    )
-    p.add_argument("--randomize", action="store_true", help="random dynamics per episode")
-    p.add_argument(
-        "--trusted-servers",
-        default=_env("TRUSTED_SERVERS", ""),
-        help="comma-separated server ids whose replies count; empty: any server holding a "
-        "liveliness token (env DIFFUSELOCO_TRUSTED_SERVERS)",
-    )
-    p.add_argument(
-        "--episode-ticks", type=int, default=0, help="reset every N ticks (0: on falls only)"
-    )
-    p.add_argument("--json", default="", help="write the run summary JSON here")
-    add_zenoh_arguments(p)
+    add_arguments(p, RobotSettings)
     p.set_defaults(func=_robot)
 
     r = sub.add_parser(
         "record", help="record robots' published states into a zarr training dataset"
     )
-    r.add_argument("--out", required=True, help="zarr store to write, e.g. data/recorded.zarr")
-    r.add_argument("--duration", type=float, default=0.0, help="s of wall time; 0 = until Ctrl-C")
-    add_zenoh_arguments(r)
+    add_arguments(r, RecordSettings)
     r.set_defaults(func=_record)
 
     d = sub.add_parser(
         "demo",
         help="one command: Zenoh on loopback, the server, the control surface and one walking robot",
     )
-    d.add_argument(
-        "--checkpoint", default="", help="ONNX checkpoint (default checkpoints/go1_walk.onnx)"
-    )
-    d.add_argument(
-        "--duration", type=float, default=0.0, help="s, then print a summary; 0 = until Ctrl-C"
-    )
-    d.add_argument("--http-port", type=int, default=8000)
-    d.add_argument("--zenoh-port", type=int, default=7447)
-    d.add_argument("--robot-id", default="go1")
-    d.add_argument(
-        "--vx", type=float, default=0.5, help="first forward-velocity goal, m/s (0: stand)"
-    )
-    d.add_argument("--realtime-factor", type=float, default=1.0)
-    d.add_argument("--seed", type=int, default=0)
-    d.add_argument(
-        "--rerun",
-        default="",
-        help="log the run for the Rerun viewer: FILE.rrd or a rerun+http:// viewer address (extra: rerun)",
-    )
+    add_arguments(d, DemoConfig)
     d.set_defaults(func=_demo)

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import math
+import socket
 from dataclasses import dataclass, field
+
+from pydantic import Field, model_validator
 
 from protocol import go1
 from protocol.keys import DEFAULT_PREFIX, validate_id
-from protocol.session import ZenohConfig
+from protocol.session import ZenohConfig, ZenohSettings
 from protocol.spaces import CONTROL_DT, DEFAULT_HISTORY, GOAL_DIM, GOAL_FIELDS
 from robot_client.modes import SafetyConfig
 
@@ -64,3 +67,84 @@ class RobotClientConfig:
             raise ValueError(
                 f"`video_fps` must be in 1..{round(1.0 / self.control_dt)}. Got {self.video_fps}."
             )
+
+
+_DEFAULT = RobotClientConfig()
+
+
+class RobotSettings(ZenohSettings):
+    """What `diffuseloco robot` can be told (flags, DIFFUSELOCO_* variables, a config file);
+    `client_config()` is the RobotClientConfig they describe, checked when the settings are built."""
+
+    robot_id: str = Field(_DEFAULT.robot_id, description="robot id, or `auto` for the host name")
+    lockstep: bool = Field(
+        False, description="wait for every reply (deterministic) instead of the wall clock"
+    )
+    realtime_factor: float = Field(
+        _DEFAULT.realtime_factor,
+        description="simulated seconds per wall second in real-time mode",
+    )
+    duration: float = Field(0.0, ge=0.0, description="simulated seconds; 0 = until Ctrl-C")
+    video: str = Field("", description="write an MP4 of the run here (rendered at the end)")
+    rerun: str = Field(
+        "",
+        description="log the run for the Rerun viewer: FILE.rrd or a rerun+http:// viewer "
+        "address (extra: rerun)",
+    )
+    seed: int = Field(_DEFAULT.seed, description="episode e uses seed+e")
+    history: int = Field(
+        _DEFAULT.history, description="h tokens per request; must match the checkpoint"
+    )
+    default_height: float = Field(
+        go1.HOME_TRUNK_HEIGHT,
+        description="base height (m) of the stand-in-place goal used until a goal arrives",
+    )
+    reply_timeout: float = Field(_DEFAULT.reply_timeout, description="s, lockstep wait per reply")
+    startup_wait: float = Field(
+        _DEFAULT.startup_wait,
+        description="s to wait for a reachable policy server before tick 0, then start in SAFE",
+    )
+    randomize: bool = Field(False, description="random dynamics per episode")
+    trusted_servers: str = Field(
+        "",
+        description="comma-separated server ids whose replies count; empty: any server holding "
+        "a liveliness token",
+    )
+    episode_ticks: int = Field(0, ge=0, description="reset every N ticks (0: on falls only)")
+    summary_json: str = Field(
+        "", description="write the run summary JSON here", json_schema_extra={"flag": "--json"}
+    )
+
+    @model_validator(mode="after")
+    def _valid_client(self) -> RobotSettings:
+        self.client_config()  # a bad value fails here, naming its field
+        return self
+
+    def client_config(self) -> RobotClientConfig:
+        # `auto` names the robot after its host, so `docker compose --scale` gives distinct ids.
+        robot_id = socket.gethostname() if self.robot_id == "auto" else self.robot_id
+        return RobotClientConfig(
+            robot_id=robot_id,
+            zenoh=self.zenoh(),
+            prefix=self.zenoh_prefix,
+            lockstep=self.lockstep,
+            realtime_factor=self.realtime_factor,
+            reply_timeout=self.reply_timeout,
+            startup_wait=self.startup_wait,
+            history=self.history,
+            default_goal=(0.0, 0.0, self.default_height),
+            seed=self.seed,
+            randomize=self.randomize,
+            episode_ticks=self.episode_ticks or None,
+            keep_records=False,
+            video_path=self.video or None,
+            rerun=self.rerun,
+            trusted_servers=tuple(t for t in self.trusted_servers.split(",") if t.strip()),
+        )
+
+
+class RecordSettings(ZenohSettings):
+    """What `diffuseloco record` can be told."""
+
+    out: str = Field(description="zarr store to write, e.g. data/recorded.zarr")
+    duration: float = Field(0.0, ge=0.0, description="s of wall time; 0 = until Ctrl-C")

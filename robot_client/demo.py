@@ -21,11 +21,14 @@ import sys
 import tempfile
 import threading
 import urllib.error
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pydantic import Field, field_validator
+
 from protocol import go1
+from protocol.keys import validate_id
+from protocol.settings import Settings
 from server.process import ServerProcess, free_port, http_json, port_free
 
 logger = logging.getLogger(__name__)
@@ -34,24 +37,35 @@ DEFAULT_CHECKPOINT = Path("checkpoints") / "go1_walk.onnx"
 READY_TIMEOUT_S = 90.0
 
 
-@dataclass(frozen=True)
-class DemoConfig:
-    checkpoint: str = ""  # "" = checkpoints/go1_walk.onnx, else the only .onnx in checkpoints/
-    duration: float | None = None  # s; None = until Ctrl-C
-    http_port: int = 8000  # 0 or busy: any free port
-    zenoh_port: int = 7447  # 0 or busy: any free port
-    robot_id: str = "go1"
-    vx: float = 0.5  # m/s, first goal (clipped to the checkpoint's range)
-    realtime_factor: float = 1.0
-    seed: int = 0
-    rerun: str = ""  # log the robot for the Rerun viewer: a .rrd path or a rerun+http:// address
+class DemoConfig(Settings):
+    """What `diffuseloco demo` can be told (flags, DIFFUSELOCO_* variables, a config file)."""
 
-    def __post_init__(self) -> None:
-        for name in ("http_port", "zenoh_port"):
-            if not 0 <= getattr(self, name) <= 65535:
-                raise ValueError(f"`{name}` must be in 0..65535. Got {getattr(self, name)}.")
-        if self.duration is not None and not self.duration > 0:
-            raise ValueError(f"`duration` must be > 0. Got {self.duration}.")
+    checkpoint: str = Field(
+        "",
+        description="ONNX checkpoint (default checkpoints/go1_walk.onnx, else the only .onnx "
+        "in checkpoints/)",
+    )
+    duration: float = Field(0.0, ge=0.0, description="s, then print a summary; 0 = until Ctrl-C")
+    http_port: int = Field(
+        8000, ge=0, le=65535, description="control-surface port; 0 or busy: any free port"
+    )
+    zenoh_port: int = Field(
+        7447, ge=0, le=65535, description="Zenoh listening port; 0 or busy: any free port"
+    )
+    robot_id: str = Field("go1", description="id of the demo's robot")
+    vx: float = Field(0.5, description="first forward-velocity goal, m/s (0: stand)")
+    realtime_factor: float = Field(1.0, gt=0.0, description="simulated seconds per wall second")
+    seed: int = Field(0, description="episode e uses seed+e")
+    rerun: str = Field(
+        "",
+        description="log the run for the Rerun viewer: FILE.rrd or a rerun+http:// viewer "
+        "address (extra: rerun)",
+    )
+
+    @field_validator("robot_id")
+    @classmethod
+    def _valid_robot_id(cls, value: str) -> str:
+        return validate_id(value)
 
 
 def find_checkpoint(requested: str) -> Path:
@@ -144,7 +158,7 @@ def run_demo(config: DemoConfig) -> int:
                     args=(url, token, config.robot_id, goal, stop),
                     daemon=True,
                 ).start()
-                summary = client.run(duration=config.duration, stop=stop)
+                summary = client.run(duration=config.duration or None, stop=stop)
             print("\n" + summary.format(), flush=True)
         except RuntimeError as exc:
             print(f"diffuseloco demo: {exc}", file=sys.stderr)

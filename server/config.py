@@ -1,8 +1,8 @@
-"""Typed server settings: pydantic-settings with env prefix `DIFFUSELOCO_`, overridden by flags.
+"""Typed server settings, declared once on the one configuration mechanism (protocol.settings).
 
-Precedence: explicit keyword arguments (the CLI passes only flags the user gave) > environment
-(`DIFFUSELOCO_HTTP_PORT=8001`, `DIFFUSELOCO_API_TOKEN=...`) > defaults. Defaults run on a laptop with
-no GPU. Building settings validates them; errors name the field and the value.
+Precedence: flags (or keyword arguments) > environment (`DIFFUSELOCO_HTTP_PORT=8001`,
+`DIFFUSELOCO_API_TOKEN=...`) > a `--config-file` > defaults. Defaults run on a laptop with no
+GPU. Building settings validates them; errors name the field and the value.
 """
 
 from __future__ import annotations
@@ -10,16 +10,21 @@ from __future__ import annotations
 import logging
 import uuid
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Literal
 
 from pydantic import Field, SecretStr, field_validator, model_validator
-from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+from pydantic_settings import NoDecode
 
-from protocol.keys import DEFAULT_PREFIX, KeySpace, validate_id
-from protocol.session import ZenohConfig
-from server.checkpoint_probe import ProbeConfig
-from server.engine import PROVIDERS, EngineConfig
-from server.inference_service import ServiceConfig
+from protocol.keys import validate_id
+from protocol.session import ZenohSettings
+from protocol.settings import ENV_ONLY
+
+# The CLI builds `serve`'s flags from this class for every `diffuseloco` command, so the
+# component modules (onnxruntime, zenoh) are imported only where a component config is built.
+if TYPE_CHECKING:
+    from server.checkpoint_probe import ProbeConfig
+    from server.engine import EngineConfig
+    from server.inference_service import ServiceConfig
 
 logger = logging.getLogger(__name__)
 
@@ -28,50 +33,80 @@ def _default_server_id() -> str:
     return f"server-{uuid.uuid4().hex[:8]}"
 
 
-class ServerSettings(BaseSettings):
-    """Everything `diffuseloco serve` can be told."""
-
-    model_config = SettingsConfigDict(env_prefix="DIFFUSELOCO_", extra="ignore", frozen=True)
+class ServerSettings(ZenohSettings):
+    """Everything `diffuseloco serve` can be told (flags, DIFFUSELOCO_* variables, a config file)."""
 
     # Checkpoints
-    checkpoint: str | None = Field(None, description="name in checkpoint_dir or a path to import")
-    checkpoint_dir: Path = Path("checkpoints")
-    max_upload_mb: float = Field(256.0, gt=0)
+    checkpoint: str | None = Field(
+        None,
+        description="checkpoint name in --checkpoint-dir, or a path to import "
+        "(used when no ACTIVE record)",
+    )
+    checkpoint_dir: Path = Field(Path("checkpoints"), description="checkpoint directory")
+    max_upload_mb: float = Field(256.0, gt=0, description="checkpoint upload limit, MB")
     # A candidate's trial run (server.checkpoint_probe) before it may become active
-    candidate_max_memory_mb: int = Field(1024, ge=256)
-    candidate_max_latency_ms: float = Field(250.0, gt=0)
-    candidate_timeout_s: float = Field(60.0, gt=0)
+    candidate_max_memory_mb: int = Field(
+        1024, ge=256, description="address-space limit of a new checkpoint's trial run, MB"
+    )
+    candidate_max_latency_ms: float = Field(
+        250.0,
+        gt=0,
+        description="slowest batch-1 inference a new checkpoint may take in its trial run",
+    )
+    candidate_timeout_s: float = Field(
+        60.0, gt=0, description="wall-clock limit of the trial run, s"
+    )
     # HTTP control surface
-    http_host: str = "127.0.0.1"
-    http_port: int = Field(8000, ge=0, le=65535)  # 0 picks a free port (tests)
-    api_token: SecretStr | None = None
-    # Host names the page is reached by besides loopback and http_host (DNS-rebinding guard);
-    # env: "robots.lab,10.0.0.5"; "*" turns the check off.
-    allowed_hosts: Annotated[tuple[str, ...], NoDecode] = ()
-    header_timeout_s: float = Field(10.0, gt=0, description="to send a request's headers")
+    http_host: str = Field("127.0.0.1", description="control-surface bind address")
+    http_port: int = Field(
+        8000, ge=0, le=65535, description="control-surface port (0 = any free port)"
+    )
+    # Never a flag: a token on the command line shows in `ps`.
+    api_token: SecretStr | None = Field(
+        None,
+        description="bearer token of every mutating call, at least 8 characters",
+        json_schema_extra=ENV_ONLY,
+    )
+    allowed_hosts: Annotated[tuple[str, ...], NoDecode] = Field(
+        (),
+        description="Host names the control page is opened by besides loopback and "
+        "--http-host, comma-separated; others get 400 (DNS-rebinding guard; * = any)",
+    )
+    header_timeout_s: float = Field(
+        10.0, gt=0, description="time a client has to send its request's headers, s"
+    )
     max_event_streams: int = Field(32, ge=1, description="concurrent /events subscribers")
-    insecure_local: bool = False
-    # Zenoh
-    zenoh_mode: str = "peer"
-    zenoh_connect: str = ""
-    zenoh_listen: str = ""
-    zenoh_config: str | None = None
-    zenoh_prefix: str = DEFAULT_PREFIX
+    insecure_local: bool = Field(False, description="allow running without DIFFUSELOCO_API_TOKEN")
     # Inference
-    server_id: str = Field(default_factory=_default_server_id)
-    max_batch: int = Field(32, ge=1, le=4096)
-    max_wait_ms: float = Field(1.0, ge=0.0, le=1000.0)
-    queue_size: int = Field(256, ge=1)
-    workers: int = Field(1, ge=1, le=64)
+    server_id: str = Field(
+        default_factory=_default_server_id,
+        description="id in replies and the liveliness token (default: random)",
+    )
+    max_batch: int = Field(32, ge=1, le=4096, description="most requests per ORT call")
+    max_wait_ms: float = Field(
+        1.0, ge=0.0, le=1000.0, description="how long a batch waits for company, ms"
+    )
+    queue_size: int = Field(256, ge=1, description="bounded request queue; beyond it OVERLOADED")
+    workers: int = Field(1, ge=1, le=64, description="inference worker threads")
     threads: int = Field(1, ge=0, description="ORT intra-op threads (0 = ORT default)")
-    inter_op_threads: int = Field(1, ge=0)
-    providers: Annotated[tuple[str, ...], NoDecode] = ("cpu",)  # env: "cpu,cuda"
-    graph_optimization: str = "all"
-    warmup_runs: int = Field(3, ge=0)
-    seed: int = 0
-    deadline_slack_ms: float = Field(0.0, ge=0.0)
+    inter_op_threads: int = Field(1, ge=0, description="ORT inter-op threads")
+    providers: Annotated[tuple[str, ...], NoDecode] = Field(
+        ("cpu",), description="execution providers in preference order, e.g. cuda,cpu"
+    )
+    graph_optimization: Literal["disable", "basic", "extended", "all"] = Field(
+        "all", description="ORT graph optimization level"
+    )
+    warmup_runs: int = Field(3, ge=0, description="inference runs on a model before it serves")
+    seed: int = Field(0, description="base seed of the per-robot noise generators")
+    deadline_slack_ms: float = Field(
+        0.0, ge=0.0, description="tolerated robot/server clock skew, ms"
+    )
     realtime_priority: int = Field(
-        0, ge=0, le=99, description="SCHED_FIFO priority of the whole process (0 = off)"
+        0,
+        ge=0,
+        le=99,
+        description="run the server under SCHED_FIFO at this priority, 1-99 "
+        "(needs CAP_SYS_NICE; 0 = off)",
     )
 
     @field_validator("providers", mode="before")
@@ -91,6 +126,8 @@ class ServerSettings(BaseSettings):
     @field_validator("providers")
     @classmethod
     def _known_providers(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        from server.engine import PROVIDERS
+
         unknown = [p for p in value if p not in PROVIDERS]
         if unknown or not value:
             raise ValueError(
@@ -124,13 +161,13 @@ class ServerSettings(BaseSettings):
         self.engine_config()
         self.probe_config()
         self.service_config()
-        self.zenoh()
-        KeySpace(self.zenoh_prefix)
         return self
 
     # Component configs -----------------------------------------------------------------------
 
     def engine_config(self) -> EngineConfig:
+        from server.engine import EngineConfig
+
         return EngineConfig(
             providers=self.providers,
             intra_op_threads=self.threads,
@@ -140,6 +177,8 @@ class ServerSettings(BaseSettings):
         )
 
     def probe_config(self) -> ProbeConfig:
+        from server.checkpoint_probe import ProbeConfig
+
         return ProbeConfig(
             max_memory_mb=self.candidate_max_memory_mb,
             max_latency_ms=self.candidate_max_latency_ms,
@@ -147,6 +186,8 @@ class ServerSettings(BaseSettings):
         )
 
     def service_config(self) -> ServiceConfig:
+        from server.inference_service import ServiceConfig
+
         return ServiceConfig(
             server_id=self.server_id,
             max_batch=self.max_batch,
@@ -156,17 +197,6 @@ class ServerSettings(BaseSettings):
             seed=self.seed,
             deadline_slack_ms=self.deadline_slack_ms,
         )
-
-    def zenoh(self) -> ZenohConfig:
-        return ZenohConfig.from_strings(
-            mode=self.zenoh_mode,
-            connect=self.zenoh_connect,
-            listen=self.zenoh_listen,
-            config_file=self.zenoh_config,
-        )
-
-    def keys(self) -> KeySpace:
-        return KeySpace(self.zenoh_prefix)
 
     @property
     def max_upload_bytes(self) -> int:

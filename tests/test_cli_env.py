@@ -1,11 +1,14 @@
-"""Settings read from DIFFUSELOCO_* variables: a bad value is a one-line error of the command that
-uses it (naming the option, exit 2), and never breaks the commands that do not."""
+"""Settings read from flags, DIFFUSELOCO_* variables and config files: a bad value is a one-line
+error of the command that uses it (naming the option, exit 2), and never breaks the commands that
+do not."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -36,3 +39,52 @@ def test_a_bad_variable_fails_only_its_command_with_one_line(
     assert bad.returncode == 2
     assert "Traceback" not in bad.stderr
     assert f"argument {option}: invalid" in bad.stderr.strip().splitlines()[-1]
+
+
+@pytest.mark.parametrize(
+    ("command", "setting", "flag", "bad"),
+    [
+        ("serve", "max_batch", "--max-batch", "0"),
+        ("robot", "history", "--history", "abc"),
+        ("record", "duration", "--duration", "-1"),
+        ("demo", "http_port", "--http-port", "70000"),
+        ("train", "samples", "--samples", "abc"),
+    ],
+)
+@pytest.mark.parametrize("source", ["flag", "env", "file"])
+def test_a_bad_value_from_any_source_is_one_line_naming_it(
+    command: str, setting: str, flag: str, bad: str, source: str, tmp_path: Path
+) -> None:
+    """The same one-line error, exit 2 and no traceback, whether the value came from the flag,
+    the DIFFUSELOCO_* variable or the config file (protocol.settings)."""
+    args = [command]
+    env = {k: v for k, v in os.environ.items() if not k.startswith("DIFFUSELOCO_")}
+    if command == "serve":
+        args.append("--insecure-local")
+    if command in ("record", "train"):
+        args += ["--out", str(tmp_path / "out")]
+    if command == "train":
+        args += ["--data", str(tmp_path / "data.zarr")]
+    if source == "flag":
+        args += [flag, bad]
+    elif source == "env":
+        env[f"DIFFUSELOCO_{setting.upper()}"] = bad
+    else:
+        file = tmp_path / "settings.json"
+        value = bad if bad == "abc" else float(bad) if "." in bad else int(bad)
+        file.write_text(json.dumps({setting: value}))
+        args += ["--config-file", str(file)]
+    result = subprocess.run(
+        [sys.executable, "-m", "diffuseloco_cli.main", *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"diffuseloco {command}: argument {flag}: invalid value "), lines
+    where = {"flag": ":", "env": f" from env DIFFUSELOCO_{setting.upper()}:", "file": " from "}
+    assert where[source] in lines[0]

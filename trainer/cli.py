@@ -12,49 +12,107 @@ import dataclasses
 import logging
 import os
 from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from protocol.settings import Settings, add_arguments, from_args
+from trainer.config import config_names
 
 logger = logging.getLogger(__name__)
+
+
+class TrainSettings(Settings):
+    """What `diffuseloco train` can be told (flags, DIFFUSELOCO_* variables, a config file)."""
+
+    data: str = Field(description="zarr dataset path")
+    config: str = Field("walk", description=f"preset: {', '.join(config_names())}")
+    out: str = Field(description="run directory (resumed when it holds last.pt)")
+    samples: int | None = Field(None, description="budget in samples")
+    epochs: float | None = Field(None, description="budget in epochs")
+    batch_size: int | None = Field(None, description="samples per step")
+    lr: float | None = Field(None, description="learning rate")
+    seed: int | None = Field(None, description="seed of the run")
+    num_threads: int | None = Field(None, description="CPU threads (0: all)")
+    experts: str | None = Field(
+        None, description="train on these experts' episodes only, e.g. trot,pace"
+    )
+    start_ticks: int | None = Field(
+        None, description="oversample windows whose target tick is <= this (leaving a stand)"
+    )
+    start_repeats: int | None = Field(None, description="extra copies per epoch of those windows")
+    prediction: Literal["epsilon", "sample"] | None = Field(
+        None, description="what the denoiser predicts (default: the config's, epsilon)"
+    )
+    clip_sample: float | None = Field(None, description="|x0| bound, normalized")
+    dropout: float | None = Field(None, description="dropout in the decoder (attention and MLP)")
+    train_steps: int | None = Field(None, description="K of the DDPM schedule")
+    action_quantile: float | None = Field(
+        None, description="fit the action normalizer on the [q, 1-q] quantiles instead of min/max"
+    )
+    device: str | None = Field(None, description="cpu or cuda (default: cuda when available)")
+    resume: bool = Field(False, description="resume from OUT/last.pt (automatic when it exists)")
+    no_progress: bool = Field(False, description="no tqdm bar")
+
+    @field_validator("config")
+    @classmethod
+    def _known_config(cls, value: str) -> str:
+        if value not in config_names():
+            raise ValueError(f"`config` must be one of {config_names()}. Got {value!r}.")
+        return value
+
+    @model_validator(mode="after")
+    def _one_budget(self) -> TrainSettings:
+        if self.samples is not None and self.epochs is not None:
+            raise ValueError("argument --epochs: not allowed with argument --samples")
+        return self
 
 
 def _train(args: argparse.Namespace) -> int:
     from trainer.config import get_config
     from trainer.train import train
 
-    cfg = get_config(args.config)
+    settings: TrainSettings = from_args(args)
+    cfg = get_config(settings.config)
     overrides: dict = {}
-    if args.samples is not None:
-        overrides["samples"] = args.samples
-    if args.epochs is not None:
-        overrides["epochs"] = args.epochs
-    if args.experts:
-        overrides["experts"] = tuple(e.strip() for e in args.experts.split(",") if e.strip())
+    if settings.samples is not None:
+        overrides["samples"] = settings.samples
+    if settings.epochs is not None:
+        overrides["epochs"] = settings.epochs
+    if settings.experts:
+        overrides["experts"] = tuple(e.strip() for e in settings.experts.split(",") if e.strip())
     for name in ("batch_size", "seed", "lr", "num_threads", "start_ticks", "start_repeats"):
-        value = getattr(args, name)
+        value = getattr(settings, name)
         if value is not None:
             overrides[name] = value
-    if args.action_quantile is not None:
-        overrides["action_quantile"] = args.action_quantile
+    if settings.action_quantile is not None:
+        overrides["action_quantile"] = settings.action_quantile
     cfg.train = dataclasses.replace(cfg.train, **overrides)
     model: dict = {}
-    if args.prediction is not None:
-        model["prediction"] = args.prediction
-    if args.clip_sample is not None:
-        model["clip_sample"] = args.clip_sample
-    if args.dropout is not None:
-        model["attn_dropout"] = args.dropout
-    if args.train_steps is not None:
-        model["train_steps"] = args.train_steps
+    if settings.prediction is not None:
+        model["prediction"] = settings.prediction
+    if settings.clip_sample is not None:
+        model["clip_sample"] = settings.clip_sample
+    if settings.dropout is not None:
+        model["attn_dropout"] = settings.dropout
+    if settings.train_steps is not None:
+        model["train_steps"] = settings.train_steps
         if cfg.model.sampler == "ddpm":  # DDPM samples every training step
-            model["sampling_steps"] = args.train_steps
+            model["sampling_steps"] = settings.train_steps
     cfg.model = dataclasses.replace(cfg.model, **model)
-    out = Path(args.out)
-    if (out / "last.pt").is_file() and not args.resume:
+    out = Path(settings.out)
+    if (out / "last.pt").is_file() and not settings.resume:
         logger.info(
             "%s/last.pt exists: resuming (pass --resume to say so, --out elsewhere to restart)", out
         )
     try:
         summary = train(
-            args.data, cfg, out, resume=True, device=args.device, progress=not args.no_progress
+            settings.data,
+            cfg,
+            out,
+            resume=True,
+            device=settings.device,
+            progress=not settings.no_progress,
         )
     except KeyboardInterrupt:
         print(f"interrupted; resume with the same command (checkpoint in {out / 'last.pt'})")
@@ -94,77 +152,8 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from trainer.config import config_names
-
     p = sub.add_parser("train", help="train a DiffuseLoco policy on a zarr dataset")
-    p.add_argument(
-        "--data",
-        required="DIFFUSELOCO_DATA" not in os.environ,
-        default=os.environ.get("DIFFUSELOCO_DATA"),
-        help="zarr dataset path (env DIFFUSELOCO_DATA)",
-    )
-    p.add_argument(
-        "--config", default=os.environ.get("DIFFUSELOCO_CONFIG", "walk"), choices=config_names()
-    )
-    p.add_argument("--out", required=True, help="run directory (resumed when it holds last.pt)")
-    budget = p.add_mutually_exclusive_group()
-    budget.add_argument(
-        "--samples",
-        type=int,
-        default=os.environ.get("DIFFUSELOCO_SAMPLES") or None,
-        help="budget in samples",
-    )
-    budget.add_argument("--epochs", type=float, default=None, help="budget in epochs")
-    p.add_argument("--batch-size", dest="batch_size", type=int, default=None)
-    p.add_argument("--lr", type=float, default=None)
-    p.add_argument("--seed", type=int, default=None)
-    p.add_argument(
-        "--num-threads", dest="num_threads", type=int, default=None, help="CPU threads (0: all)"
-    )
-    p.add_argument(
-        "--experts", default=None, help="train on these experts' episodes only, e.g. trot,pace"
-    )
-    p.add_argument(
-        "--start-ticks",
-        dest="start_ticks",
-        type=int,
-        default=None,
-        help="oversample windows whose target tick is <= this (leaving a stand)",
-    )
-    p.add_argument(
-        "--start-repeats",
-        dest="start_repeats",
-        type=int,
-        default=None,
-        help="extra copies per epoch of those windows",
-    )
-    p.add_argument(
-        "--prediction",
-        choices=("epsilon", "sample"),
-        default=None,
-        help="what the denoiser predicts (default: the config's, epsilon)",
-    )
-    p.add_argument(
-        "--clip-sample", dest="clip_sample", type=float, default=None, help="|x0| bound, normalized"
-    )
-    p.add_argument(
-        "--dropout", type=float, default=None, help="dropout in the decoder (attention and MLP)"
-    )
-    p.add_argument(
-        "--train-steps", dest="train_steps", type=int, default=None, help="K of the DDPM schedule"
-    )
-    p.add_argument(
-        "--action-quantile",
-        dest="action_quantile",
-        type=float,
-        default=None,
-        help="fit the action normalizer on the [q, 1-q] quantiles instead of min/max",
-    )
-    p.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
-    p.add_argument(
-        "--resume", action="store_true", help="resume from OUT/last.pt (automatic when it exists)"
-    )
-    p.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    add_arguments(p, TrainSettings)
     p.set_defaults(func=_train)
 
     e = sub.add_parser("export", help="export a training run to an ONNX checkpoint")

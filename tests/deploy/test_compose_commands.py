@@ -15,6 +15,7 @@ from typing import Any
 import pytest
 
 from diffuseloco_cli.main import build_parser
+from protocol.settings import from_args
 
 HOSTNAME = "3f2a9c81d0b7"  # what a compose replica's hostname looks like (its container id)
 
@@ -60,33 +61,26 @@ def test_every_service_command_parses(
         assert command[0] in subcommands, f"{name}: `diffuseloco {command[0]}` does not exist"
         with monkeypatch.context() as m:
             use_service_env(m, compose["services"][name], deploy)
+            m.setattr(socket, "gethostname", lambda: HOSTNAME)
             args = parse(command)
+            settings = from_args(args)  # what the command builds from its flags and environment
         assert args.command == command[0]
-        # The zenoh flags take their defaults from the variables compose sets.
-        assert args.zenoh_mode == "client", name
-        assert args.zenoh_connect == "tcp/router:7447", name
-        assert args.zenoh_listen == "", name
+        # The zenoh settings come from the variables compose sets.
+        assert settings.zenoh_mode == "client", name
+        assert settings.zenoh_connect == "tcp/router:7447", name
+        assert settings.zenoh_listen == "", name
         # Access control is on: each service logs in as its own zenoh user.
         user = {"server": "server", "robot": "go1-0", "fleet": "fleet"}[name]
-        assert args.zenoh_config.endswith(f"/generated/client-{user}.json5"), name
-        assert args.zenoh_prefix == "diffuseloco", name
+        assert settings.zenoh_config.endswith(f"/generated/client-{user}.json5"), name
+        assert settings.zenoh_prefix == "diffuseloco", name
 
 
 def test_server_settings_come_from_the_compose_environment(
     compose: dict[str, Any], deploy: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from server.cli import _FLAGS
-    from server.config import ServerSettings
-
     server = compose["services"]["server"]
     use_service_env(monkeypatch, server, deploy)
-    args = parse(server["command"])
-    overrides = {
-        field: getattr(args, dest)
-        for dest, field in _FLAGS.items()
-        if getattr(args, dest, None) is not None
-    }
-    settings = ServerSettings(**overrides)  # what `diffuseloco serve` builds
+    settings = from_args(parse(server["command"]))  # what `diffuseloco serve` builds
     assert settings.checkpoint_dir == Path("/checkpoints")
     assert settings.checkpoint == "go1_walk.onnx"
     assert settings.http_host == "0.0.0.0"
@@ -177,6 +171,7 @@ class Block:
             raise ModuleNotFoundError(f"No module named {{name!r}} (not in the image)", name=name)
 sys.meta_path.insert(0, Block())
 from diffuseloco_cli.main import build_parser
+from protocol.settings import from_args
 for command in {json.dumps(commands)}:
     build_parser().parse_args(command)
 import server.runner, server.api, robot_client.loop
