@@ -1,7 +1,7 @@
 """Shared helpers of the bench scripts: thread pinning, machine facts, statistics, tables, JSON.
 
-The scripts run as files (`.venv/bin/python bench/inference.py`); each puts the repository root
-on `sys.path` before importing this module as `bench._common`.
+Imported as `bench._common` whether a benchmark runs as `python -m bench.inference` or as
+`python bench/inference.py` (bench is an installed package).
 """
 
 from __future__ import annotations

@@ -22,24 +22,20 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import sys
 import tempfile
 import threading
 import time
 from pathlib import Path
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from bench._common import (  # noqa: E402
+from bench._common import (
     finish_machine_info,
     machine_info,
     markdown_table,
     write_json,
 )
-from server.process import ServerProcess, free_port  # noqa: E402
+from server.process import ServerProcess, free_port
 
 logger = logging.getLogger("bench.fleet")
 RATE_HZ = 50.0

@@ -20,14 +20,9 @@ does almost nothing (a chain of Adds, `ort_node_us`).
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from bench._common import single_thread_env, write_json  # noqa: E402
+from bench._common import single_thread_env, write_json
 
 single_thread_env()
 

@@ -1,48 +1,46 @@
-"""`diffuseloco bench NAME [ARGS...]`: run one of the benchmarks in the checkout's `bench/` folder.
+"""`diffuseloco bench NAME [ARGS...]`: run one of the benchmarks of the `bench` package.
 
     diffuseloco bench inference --json bench/results/inference.json
 
-Benchmarks are scripts (they print a markdown table and write JSON), kept out of the installed
-packages; this command finds them beside the installed source tree.
+The same as `python -m bench.NAME ARGS...`, which it runs as a child process: a benchmark pins
+its BLAS/OpenMP threads before numpy loads (bench._common.single_thread_env), which only a fresh
+interpreter allows.
 """
 
 from __future__ import annotations
 
 import argparse
-import runpy
+import pkgutil
+import subprocess
 import sys
-from pathlib import Path
 
-BENCH_DIR = Path(__file__).resolve().parent.parent / "bench"
+import bench
 
 
-def _available() -> list[str]:
-    if not BENCH_DIR.is_dir():
-        return []
-    return sorted(p.stem for p in BENCH_DIR.glob("*.py") if not p.stem.startswith("_"))
+def available() -> list[str]:
+    """The benchmark modules of the `bench` package."""
+    return sorted(
+        m.name for m in pkgutil.iter_modules(bench.__path__) if not m.name.startswith("_")
+    )
 
 
 def _run(args: argparse.Namespace) -> int:
-    script = BENCH_DIR / f"{args.name}.py"
-    if not script.is_file():
-        names = ", ".join(_available()) or "none (no bench/ folder beside this install)"
-        print(f"unknown benchmark {args.name!r}; available: {names}", file=sys.stderr)
+    if args.name not in available():
+        print(
+            f"unknown benchmark {args.name!r}; available: {', '.join(available())}",
+            file=sys.stderr,
+        )
         return 2
-    sys.argv = [str(script), *args.bench_args]
-    try:
-        runpy.run_path(str(script), run_name="__main__")
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    return 0
+    return subprocess.call([sys.executable, "-m", f"bench.{args.name}", *args.bench_args])
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
         "bench",
-        help="run a benchmark from bench/ (inference, fleet, loop, zenoh_roundtrip)",
+        help=f"run a benchmark of bench/ ({', '.join(available())})",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("name", help=f"benchmark name: {', '.join(_available())}")
+    parser.add_argument("name", help=f"benchmark name: {', '.join(available())}")
     parser.add_argument("bench_args", nargs=argparse.REMAINDER, help="arguments for the benchmark")
     parser.set_defaults(func=_run)

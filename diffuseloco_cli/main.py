@@ -1,29 +1,35 @@
 """The `diffuseloco` command line: one entry point, one subcommand per job.
 
-Run `diffuseloco --help`. Each package registers its own subcommands through a `register(subparsers)`
-function in its `cli` module; heavy imports (torch, mujoco, onnxruntime, zenoh) happen inside the
+Run `diffuseloco --help`. Each package adds its own subcommands through a `register(subparsers)`
+function in its `cli` module, listed explicitly below; the cross-package providers are registered
+in `diffuseloco_cli.wiring`. Heavy imports (torch, mujoco, onnxruntime, zenoh) happen inside the
 command functions, so `--help` stays fast and a server install never imports torch.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import logging
 import os
 import sys
 from collections.abc import Sequence
 
+from diffuseloco_cli import bench_cmd
+from diffuseloco_cli.wiring import register_components
 from protocol.settings import SettingsError
 from protocol.version import PACKAGE_VERSION, PROTOCOL_VERSION
+from robot_client import cli as robot_cli
+from server import cli as server_cli
+from sim import cli as sim_cli
+from trainer import cli as trainer_cli
 
 # Packages that contribute subcommands, in the order `--help` lists them.
-_COMMAND_MODULES: tuple[str, ...] = (
-    "sim.cli",  # collect, eval
-    "trainer.cli",  # train, export
-    "server.cli",  # serve
-    "robot_client.cli",  # robot, record, demo
-    "diffuseloco_cli.bench_cmd",  # bench
+_COMMAND_MODULES = (
+    sim_cli,  # collect, dataset, eval, diagnose
+    trainer_cli,  # train, export
+    server_cli,  # serve
+    robot_cli,  # robot, record, demo
+    bench_cmd,  # bench
 )
 
 
@@ -45,14 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     version = sub.add_parser("version", help="print the package and protocol versions")
     version.set_defaults(func=_version)
-    for module_name in _COMMAND_MODULES:
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            # A package not yet present must not break the other commands.
-            if exc.name and module_name.startswith(exc.name):
-                continue
-            raise
+    for module in _COMMAND_MODULES:
         module.register(sub)
     return parser
 
@@ -67,6 +66,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    register_components()
     try:
         return int(args.func(args) or 0)
     except SettingsError as exc:  # a bad flag, variable or config-file value: one line, exit 2

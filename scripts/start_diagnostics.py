@@ -21,21 +21,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from server.engine import NoiseSource  # noqa: E402
-from server.engine_policy import EnginePolicy  # noqa: E402
-from sim.env import EnvConfig, Go1Env  # noqa: E402
-from sim.evaluation.metrics import classify_gait  # noqa: E402
-from sim.evaluation.suites import SUITES, trial_dynamics  # noqa: E402
-from sim.experts import EXPERTS  # noqa: E402
-from sim.history import ProprioHistory  # noqa: E402
+from server.engine import NoiseSource
+from server.engine_policy import EnginePolicy
+from sim.env import EnvConfig, Go1Env
+from sim.evaluation.metrics import classify_gait
+from sim.evaluation.suites import SUITES, trial_dynamics
+from sim.experts import EXPERTS
+from sim.history import ProprioHistory
 
 TICKS = 750  # 15 s at 50 Hz
 TAIL = 250  # the last 5 s

@@ -52,5 +52,5 @@ class EnginePolicy:
 
 
 def resolve_checkpoint(path: str) -> EnginePolicy:
-    """`checkpoint:PATH` for `diffuseloco eval` (registered as a `diffuseloco.policies` entry point)."""
+    """`checkpoint:PATH` for `diffuseloco eval` (registered by `diffuseloco_cli.wiring`)."""
     return EnginePolicy.from_path(path)

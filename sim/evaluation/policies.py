@@ -1,18 +1,21 @@
 """What can be evaluated, and how a `--policy` spec string becomes one.
 
 Two kinds: an `Expert` (acts on the true state with no delay) and a `SequencePolicy` (acts on the
-proprioceptive history and is run with the paper's one-tick delay). Other packages add spec prefixes
-with `register_policy_resolver("checkpoint", fn)`; `expert:NAME` is built in.
+proprioceptive history and is run with the paper's one-tick delay). `expert:NAME` is built in;
+packages sim cannot import add prefixes with `register_policy_resolver` and
+`register_served_policy`, called in one place, `diffuseloco_cli.wiring`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Protocol, runtime_checkable
+from contextlib import AbstractContextManager
+from typing import TYPE_CHECKING, Protocol, TypeAlias, runtime_checkable
 
 import numpy as np
 
-from sim.experts.base import Expert
+if TYPE_CHECKING:  # the experts import mujoco; the `diffuseloco` command registers here first
+    from sim.experts.base import Expert
 
 
 @runtime_checkable
@@ -31,7 +34,7 @@ class SequencePolicy(Protocol):
     def reset(self) -> None: ...
 
 
-Policy = Expert | SequencePolicy
+Policy: TypeAlias = "Expert | SequencePolicy"
 Resolver = Callable[[str], Policy]
 _RESOLVERS: dict[str, Resolver] = {}
 
@@ -47,27 +50,10 @@ def registered_prefixes() -> tuple[str, ...]:
     return tuple(sorted(_RESOLVERS))
 
 
-ENTRY_POINT_GROUP = "diffuseloco.policies"  # PREFIX = "module:resolver" in a package's metadata
-SERVED_ENTRY_POINT_GROUP = "diffuseloco.served_policies"  # PREFIX = "module:context manager"
-
-
-def _entry_point(group: str, prefix: str):
-    from importlib.metadata import entry_points
-
-    for ep in entry_points(group=group):
-        if ep.name == prefix:
-            return ep.load()
-    return None
-
-
 def resolve_policy(spec: str) -> Policy:
-    """`expert:trot` -> a fresh trot expert; other prefixes through their registered resolvers or
-    a `diffuseloco.policies` entry point (how packages sim cannot import contribute policies)."""
+    """`expert:trot` -> a fresh trot expert; other prefixes through their registered resolvers
+    (`diffuseloco_cli.wiring` registers the ones from packages sim cannot import)."""
     prefix, sep, rest = spec.partition(":")
-    if sep and prefix not in _RESOLVERS:
-        found = _entry_point(ENTRY_POINT_GROUP, prefix)
-        if found is not None:
-            register_policy_resolver(prefix, found)
     if not sep or prefix not in _RESOLVERS:
         raise ValueError(
             f"`policy` must be PREFIX:VALUE with PREFIX in {list(registered_prefixes())}. Got {spec!r}."
@@ -75,16 +61,27 @@ def resolve_policy(spec: str) -> Policy:
     return _RESOLVERS[prefix](rest)
 
 
-def served_policy(spec: str):
-    """`checkpoint:PATH` served by a real server: a context manager yielding a SequencePolicy that
-    queries it (the `diffuseloco.served_policies` entry point, e.g. robot_client's Zenoh client)."""
+ServedFactory = Callable[[str], AbstractContextManager[SequencePolicy]]
+_SERVED: dict[str, ServedFactory] = {}
+
+
+def register_served_policy(prefix: str, factory: ServedFactory) -> None:
+    """Make `PREFIX:REST` specs servable: factory(REST) is a context manager that starts a real
+    server and yields a SequencePolicy querying it (`diffuseloco eval --via zenoh`)."""
+    if not prefix or ":" in prefix:
+        raise ValueError(f"`prefix` must be a non-empty word without ':'. Got {prefix!r}.")
+    _SERVED[prefix] = factory
+
+
+def served_policy(spec: str) -> AbstractContextManager[SequencePolicy]:
+    """`checkpoint:PATH` served by a real server, through its registered factory."""
     prefix, sep, rest = spec.partition(":")
-    factory = _entry_point(SERVED_ENTRY_POINT_GROUP, prefix) if sep else None
-    if factory is None:
+    if not sep or prefix not in _SERVED:
         raise ValueError(
-            f"`--via zenoh` needs a served policy spec such as checkpoint:PATH. Got {spec!r}."
+            f"`--via zenoh` needs a served policy spec PREFIX:VALUE with PREFIX in "
+            f"{sorted(_SERVED)}. Got {spec!r}."
         )
-    return factory(rest)
+    return _SERVED[prefix](rest)
 
 
 def is_expert(policy: Policy) -> bool:

@@ -5,7 +5,6 @@ Correctness only (layout, finite numbers, exact variants exact); no timing asser
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import subprocess
@@ -75,12 +74,8 @@ def test_gpu_skips_cleanly_without_a_gpu(tmp_path: Path) -> None:
 
 
 def test_roofline_arithmetic_counts() -> None:
+    from bench.roofline import arithmetic
     from trainer.config import get_config
-
-    spec = importlib.util.spec_from_file_location("bench_roofline", ROOT / "bench" / "roofline.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    arithmetic = module.arithmetic
 
     walk = arithmetic(get_config("walk").model)
     d, layers = 128, 6
