@@ -35,7 +35,7 @@ test: install system-deps lint
 	$(PY) -m pytest
 
 bench: install
-	$(PY) bench/inference.py --json bench/results/inference.json
+	$(PY) -m bench.inference --json bench/results/inference.json
 
 # A real `docker compose up` on this machine (root; installs and starts a Docker engine if needed,
 # builds stand-in base images when Docker Hub is out of reach). Not part of `make test`: see

@@ -70,7 +70,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except SettingsError as exc:  # a bad flag, variable or config-file value: one line, exit 2
-        print(f"diffuseloco {args.command}: {exc}", file=sys.stderr)
+        print(f"{args.settings_prog}: {exc}", file=sys.stderr)
         return 2
 
 

@@ -35,6 +35,8 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 ENV_PREFIX = "DIFFUSELOCO_"
 # `json_schema_extra` of a setting that has no flag: only the environment or the file set it.
 ENV_ONLY: dict[str, Any] = {"flag": False}
+# `json_schema_extra` of a setting given as a positional argument (it has no `--flag`).
+POSITIONAL: dict[str, Any] = {"positional": True}
 
 S = TypeVar("S", bound="Settings")
 
@@ -66,10 +68,16 @@ def env_name(name: str) -> str:
 
 
 def flag_name(name: str, info: FieldInfo) -> str | None:
-    """The command-line flag of setting `name`; None for an ENV_ONLY setting."""
-    extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
+    """The command-line flag of setting `name` (its own name if positional); None if ENV_ONLY."""
+    extra = _extra(info)
+    if extra.get("positional"):
+        return name
     flag = extra.get("flag", f"--{name.replace('_', '-')}")
     return flag if isinstance(flag, str) else None
+
+
+def _extra(info: FieldInfo) -> dict[str, Any]:
+    return info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
 
 
 def add_arguments(parser: argparse.ArgumentParser, cls: type[Settings]) -> None:
@@ -77,6 +85,9 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type[Settings]) -> None:
     for name, info in cls.model_fields.items():
         flag = flag_name(name, info)
         if flag is None:
+            continue
+        if _extra(info).get("positional"):
+            parser.add_argument(name, help=_help(name, info, positional=True))
             continue
         # SUPPRESS: a flag not given is absent from the namespace, so the environment, the file
         # and the default stay distinguishable from an explicit value.
@@ -89,7 +100,7 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type[Settings]) -> None:
             kwargs["metavar"] = flag.lstrip("-").replace("-", "_").upper()
         kwargs["help"] = _help(name, info)
         parser.add_argument(flag, **kwargs)
-    parser.set_defaults(settings_class=cls)
+    parser.set_defaults(settings_class=cls, settings_prog=parser.prog)
 
 
 def from_args(args: argparse.Namespace) -> Any:
@@ -184,13 +195,15 @@ def _is_secret(annotation: Any) -> bool:
     return annotation is SecretStr or SecretStr in typing.get_args(annotation)
 
 
-def _help(name: str, info: FieldInfo) -> str:
+def _help(name: str, info: FieldInfo, positional: bool = False) -> str:
     words = [info.description or name.replace("_", " ")]
     default = info.default
     if default not in (PydanticUndefined, None, "", (), False):
         if isinstance(default, tuple):
             default = ",".join(map(str, default))
         words.append(f"default {default}")
+    if positional:  # always given on the command line, so the environment never applies
+        return words[0].replace("%", "%%")
     words.append(f"env {env_name(name)}")
     text = f"{words[0]} ({'; '.join(words[1:])})"
     return text.replace("%", "%%")  # argparse formats help with %

@@ -78,8 +78,8 @@ def _robot(args: argparse.Namespace) -> int:
         )
         summary = client.run(duration=settings.duration or None, stop=stop)
     print(summary.format())
-    if settings.summary_json:
-        with open(settings.summary_json, "w", encoding="utf-8") as fh:
+    if settings.json_out:
+        with open(settings.json_out, "w", encoding="utf-8") as fh:
             json.dump(summary.as_dict(), fh, indent=2)
     return 0
 

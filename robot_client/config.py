@@ -111,7 +111,7 @@ class RobotSettings(ZenohSettings):
         "a liveliness token",
     )
     episode_ticks: int = Field(0, ge=0, description="reset every N ticks (0: on falls only)")
-    summary_json: str = Field(
+    json_out: str = Field(
         "", description="write the run summary JSON here", json_schema_extra={"flag": "--json"}
     )
 

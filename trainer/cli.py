@@ -16,7 +16,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from protocol.settings import Settings, add_arguments, from_args
+from protocol.settings import POSITIONAL, Settings, add_arguments, from_args
 from trainer.config import config_names
 
 logger = logging.getLogger(__name__)
@@ -135,17 +135,39 @@ def _close_distributed() -> None:
         dist.destroy_process_group()
 
 
+class ExportSettings(Settings):
+    """What `diffuseloco export` can be told."""
+
+    run_dir: str = Field(
+        description="training run directory (holds last.pt)", json_schema_extra=POSITIONAL
+    )
+    out: str | None = Field(None, description="output .onnx (default checkpoints/RUN.onnx)")
+    sampler: Literal["ddpm", "ddim"] | None = Field(None, description="sampler of the graph")
+    steps: int | None = Field(None, description="sampling steps (DDIM)")
+    graph: Literal["fused", "traced"] = Field(
+        "fused",
+        description="fused: few fused ORT nodes per step; traced: torch.onnx.export of the loop",
+    )
+    weights: Literal["fp32", "int8"] = Field(
+        "fp32",
+        description="int8: 8-bit per-step weight matrices (fused graph; lossy, check it "
+        "closed-loop)",
+    )
+
+
 def _export(args: argparse.Namespace) -> int:
     from trainer.export import export_run
 
-    out = Path(args.out) if args.out else Path("checkpoints") / f"{Path(args.run_dir).name}.onnx"
+    settings: ExportSettings = from_args(args)
+    run_dir = Path(settings.run_dir)
+    out = Path(settings.out) if settings.out else Path("checkpoints") / f"{run_dir.name}.onnx"
     path = export_run(
-        args.run_dir,
+        settings.run_dir,
         out,
-        sampler=args.sampler,
-        steps=args.steps,
-        graph=args.graph,
-        weights=args.weights,
+        sampler=settings.sampler,
+        steps=settings.steps,
+        graph=settings.graph,
+        weights=settings.weights,
     )
     print(f"wrote {path}")
     return 0
@@ -157,20 +179,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_train)
 
     e = sub.add_parser("export", help="export a training run to an ONNX checkpoint")
-    e.add_argument("run_dir", help="training run directory (holds last.pt)")
-    e.add_argument("--out", default=None, help="output .onnx (default checkpoints/RUN.onnx)")
-    e.add_argument("--sampler", choices=("ddpm", "ddim"), default=None)
-    e.add_argument("--steps", type=int, default=None, help="sampling steps (DDIM)")
-    e.add_argument(
-        "--graph",
-        choices=("fused", "traced"),
-        default="fused",
-        help="fused: few fused ORT nodes per step (default); traced: torch.onnx.export of the loop",
-    )
-    e.add_argument(
-        "--weights",
-        choices=("fp32", "int8"),
-        default="fp32",
-        help="int8: 8-bit per-step weight matrices (fused graph; lossy, check it closed-loop)",
-    )
+    add_arguments(e, ExportSettings)
     e.set_defaults(func=_export)

@@ -5,20 +5,23 @@ diffuseloco eval --policy expert:trot --suite paper --trials 5 --json out.json
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import logging
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sim.evaluation.policies import Policy
 
+if TYPE_CHECKING:
+    from sim.cli import EvalSettings
+
 logger = logging.getLogger(__name__)
 
 
-def _goals(args: argparse.Namespace):
+def _goals(args: EvalSettings):
     from sim.evaluation.suites import SCHEDULES, SUITES, SuiteGoal
 
     if args.goal:
@@ -202,7 +205,7 @@ def _served_info(policy) -> dict:
     }
 
 
-def run_eval(args: argparse.Namespace) -> int:
+def run_eval(args: EvalSettings) -> int:
     from sim.evaluation.video import VideoUnavailable
 
     goals = _goals(args)
@@ -254,12 +257,12 @@ def run_eval(args: argparse.Namespace) -> int:
 
 
 def _write_json(
-    args: argparse.Namespace, via: str, results: list[dict], served_info: dict | None = None
+    args: EvalSettings, via: str, results: list[dict], served_info: dict | None = None
 ) -> None:
     """The `--json` file of an eval run (any suite)."""
-    if not args.json:
+    if not args.json_out:
         return
-    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json_out).parent.mkdir(parents=True, exist_ok=True)
     payload = {
         "policy": args.policy,
         "via": via,
@@ -270,10 +273,10 @@ def _write_json(
     }
     if served_info:
         payload["served"] = served_info
-    Path(args.json).write_text(json.dumps(payload, indent=2))
+    Path(args.json_out).write_text(json.dumps(payload, indent=2))
 
 
-def _run_schedules(args: argparse.Namespace, schedules, served, via: str) -> int:
+def _run_schedules(args: EvalSettings, schedules, served, via: str) -> int:
     from sim.evaluation.transitions import evaluate_schedules, markdown_table
 
     with served as policy:

@@ -50,7 +50,7 @@ def test_flags_come_from_the_declaration() -> None:
     assert "--port PORT" in text and "a port (default 8000; env DIFFUSELOCO_PORT)" in text
     assert "--mode {peer,client}" in text and "--fast" in text and "--config-file" in text
     assert "--token" not in text  # a secret is never a flag (argv shows in `ps`)
-    assert vars(parse()) == {"settings_class": Demo}  # flags not given stay absent
+    assert set(vars(parse())) == {"settings_class", "settings_prog"}  # flags not given: absent
 
 
 def test_precedence_flag_env_file_default(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
