@@ -198,7 +198,9 @@ def _is_secret(annotation: Any) -> bool:
 def _help(name: str, info: FieldInfo, positional: bool = False) -> str:
     words = [info.description or name.replace("_", " ")]
     default = info.default
-    if default not in (PydanticUndefined, None, "", (), False):
+    if not (
+        default is PydanticUndefined or default is None or default is False or default in ("", ())
+    ):
         if isinstance(default, tuple):
             default = ",".join(map(str, default))
         words.append(f"default {default}")
