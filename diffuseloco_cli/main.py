@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 from collections.abc import Sequence
 
+from pydantic import Field, field_validator
+
 from diffuseloco_cli import bench_cmd
 from diffuseloco_cli.wiring import register_components
-from protocol.settings import SettingsError
+from protocol.settings import EnvSettings, SettingsError, add_arguments, load
 from protocol.version import PACKAGE_VERSION, PROTOCOL_VERSION
 from robot_client import cli as robot_cli
 from server import cli as server_cli
@@ -33,6 +34,20 @@ _COMMAND_MODULES = (
 )
 
 
+class CommandSettings(EnvSettings):
+    """The options of `diffuseloco` itself, given before the subcommand."""
+
+    log_level: str = Field("INFO", description="logging level")
+
+    @field_validator("log_level")
+    @classmethod
+    def _known_level(cls, value: str) -> str:
+        levels = logging.getLevelNamesMapping()
+        if value.upper() not in levels:
+            raise ValueError(f"`log_level` must be one of {sorted(levels)}. Got {value!r}.")
+        return value.upper()
+
+
 def _version(_: argparse.Namespace) -> int:
     print(f"diffuseloco {PACKAGE_VERSION} (protocol {PROTOCOL_VERSION})")
     return 0
@@ -43,11 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="diffuseloco",
         description="DiffuseLoco: diffusion-policy locomotion control service for a Unitree Go1.",
     )
-    parser.add_argument(
-        "--log-level",
-        default=os.environ.get("DIFFUSELOCO_LOG_LEVEL", "INFO"),
-        help="logging level (env DIFFUSELOCO_LOG_LEVEL)",
-    )
+    add_arguments(parser, CommandSettings)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     version = sub.add_parser("version", help="print the package and protocol versions")
     version.set_defaults(func=_version)
@@ -59,9 +70,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    given = {"log_level": args.log_level} if "log_level" in vars(args) else {}
+    try:
+        options = load(CommandSettings, given)
+    except SettingsError as exc:
+        print(f"diffuseloco: {exc}", file=sys.stderr)
+        return 2
     logging.basicConfig(
-        level=getattr(logging, str(args.log_level).upper(), logging.INFO),
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+        level=options.log_level, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
     )
     if not getattr(args, "func", None):
         parser.print_help()

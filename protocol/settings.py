@@ -38,15 +38,16 @@ ENV_ONLY: dict[str, Any] = {"flag": False}
 # `json_schema_extra` of a setting given as a positional argument (it has no `--flag`).
 POSITIONAL: dict[str, Any] = {"positional": True}
 
-S = TypeVar("S", bound="Settings")
+S = TypeVar("S", bound="EnvSettings")
 
 
 class SettingsError(ValueError):
     """A setting could not be read or is invalid; `str()` is one line naming it."""
 
 
-class Settings(BaseSettings):
-    """Base of every command's settings (frozen; the environment is read when one is built)."""
+class EnvSettings(BaseSettings):
+    """Settings a flag or the environment sets, never a config file: the options of the
+    `diffuseloco` command itself, read before it knows which subcommand's file applies."""
 
     # extra="ignore": one environment holds other commands' DIFFUSELOCO_* variables too (compose
     # sets the server's and the robot's side by side). env_ignore_empty: `VAR=` means unset, as
@@ -54,6 +55,10 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(
         env_prefix=ENV_PREFIX, extra="ignore", frozen=True, env_ignore_empty=True
     )
+
+
+class Settings(EnvSettings):
+    """Base of every command's settings (frozen; the environment is read when one is built)."""
 
     config_file: Path | None = Field(
         None,
@@ -80,7 +85,7 @@ def _extra(info: FieldInfo) -> dict[str, Any]:
     return info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
 
 
-def add_arguments(parser: argparse.ArgumentParser, cls: type[Settings]) -> None:
+def add_arguments(parser: argparse.ArgumentParser, cls: type[EnvSettings]) -> None:
     """One flag per setting of `cls`, help text from its description; `from_args` reads them."""
     for name, info in cls.model_fields.items():
         flag = flag_name(name, info)
@@ -105,7 +110,7 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type[Settings]) -> None:
 
 def from_args(args: argparse.Namespace) -> Any:
     """The settings of the command `args` were parsed for (see `add_arguments`)."""
-    cls: type[Settings] = args.settings_class
+    cls: type[EnvSettings] = args.settings_class
     given = {name: getattr(args, name) for name in cls.model_fields if hasattr(args, name)}
     return load(cls, given)
 
@@ -116,7 +121,8 @@ def load(cls: type[S], given: Mapping[str, Any] | None = None) -> S:
     env = {key.upper(): value for key, value in os.environ.items() if value != ""}
     from_env = {name for name in cls.model_fields if env_name(name) in env}
     path = given.get("config_file") or env.get(env_name("config_file"))
-    file_values = read_file(Path(path), cls) if path else {}
+    has_file = "config_file" in cls.model_fields
+    file_values = read_file(Path(path), cls) if path and has_file else {}
     # Init values beat the environment in pydantic-settings: drop file values the environment sets.
     values = {k: v for k, v in file_values.items() if k not in from_env} | given
     try:
@@ -125,7 +131,7 @@ def load(cls: type[S], given: Mapping[str, Any] | None = None) -> S:
         raise SettingsError(_describe(exc, cls, given, from_env, file_values, path)) from None
 
 
-def read_file(path: Path, cls: type[Settings]) -> dict[str, Any]:
+def read_file(path: Path, cls: type[EnvSettings]) -> dict[str, Any]:
     """A config file's settings (keys may use - or _); SettingsError naming a bad file or key."""
     where = f"argument --config-file: {path}"
     if not path.is_file():
@@ -151,7 +157,7 @@ def read_file(path: Path, cls: type[Settings]) -> dict[str, Any]:
 
 def _describe(
     exc: ValidationError,
-    cls: type[Settings],
+    cls: type[EnvSettings],
     given: Mapping[str, Any],
     from_env: set[str],
     file_values: Mapping[str, Any],

@@ -88,3 +88,18 @@ def test_a_bad_value_from_any_source_is_one_line_naming_it(
     assert lines[0].startswith(f"diffuseloco {command}: argument {flag}: invalid value "), lines
     where = {"flag": ":", "env": f" from env DIFFUSELOCO_{setting.upper()}:", "file": " from "}
     assert where[source] in lines[0]
+
+
+def test_the_log_level_is_a_setting_of_the_command_itself() -> None:
+    """`--log-level` / DIFFUSELOCO_LOG_LEVEL, given before the subcommand, on the same mechanism:
+    any case of a level name works, and anything else is a one-line error (it used to fall back
+    to INFO silently)."""
+    assert _run("--log-level", "debug", "version").returncode == 0
+    assert _run("version", DIFFUSELOCO_LOG_LEVEL="warning").returncode == 0
+    bad = _run("version", DIFFUSELOCO_LOG_LEVEL="loud")
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert bad.stderr.strip().splitlines() == [
+        "diffuseloco: argument --log-level: invalid value 'loud' from env DIFFUSELOCO_LOG_LEVEL: "
+        "`log_level` must be one of ['CRITICAL', 'DEBUG', 'ERROR', 'FATAL', 'INFO', 'NOTSET', "
+        "'WARN', 'WARNING']. Got 'loud'."
+    ]
