@@ -1,0 +1,1 @@
+.venv/bin/diffuseloco train --data data/go1_walk_v6n.zarr --config small --out runs/go1_walk_v6n --samples 6000000 --lr 1e-3 --prediction sample --dropout 0 --start-ticks 3 --start-repeats 60 --num-threads 1 --seed 0 --no-progress
