@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
+# Record of the commands run for this comparison (runs/go1_walk_v6n was then renamed runs/go1_walk).
 # Waits for the action-noise walk run at 3 M, then exports it and runs the comparison evaluations.
 set -uo pipefail
-cd /work/main
+cd "$(dirname "$0")/../../.."
 while pgrep -f "runs/train_walk_v6n.sh" >/dev/null; do sleep 20; done
 export OMP_NUM_THREADS=1
 r=results/eval/action_noise

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
+# Record of the commands run for this comparison (runs/go1_walk_v6n was then renamed runs/go1_walk).
 set -uo pipefail
-cd /work/main
+cd "$(dirname "$0")/../../.."
 export OMP_NUM_THREADS=1
 r=results/eval/action_noise
 .venv/bin/diffuseloco export runs/go1_walk_v6n --out runs/go1_walk_v6n/go1_walk_v6n_6m.onnx

@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Waits for the no-RHC run, then evaluates it and trains the DDIM-100/10 row the same way.
 set -uo pipefail
-cd /work/main
-while pgrep -f "runs/table2/train.sh no_rhc" >/dev/null; do sleep 20; done
+cd "$(dirname "$0")/../../.."
+while pgrep -f "results/eval/table2/train.sh no_rhc" >/dev/null; do sleep 20; done
 export OMP_NUM_THREADS=1
-bash runs/table2/train.sh ddim100_10 small --train-steps 100 > runs/table2/ddim100_10.log 2>&1 &
+bash results/eval/table2/train.sh ddim100_10 small --train-steps 100 > runs/table2/ddim100_10.log 2>&1 &
 .venv/bin/diffuseloco export runs/table2/no_rhc --out runs/table2/no_rhc/no_rhc.onnx
 mkdir -p results/eval/table2
 .venv/bin/diffuseloco diagnose modes runs/table2/no_rhc/no_rhc.onnx --experts trot,pace --resets 6 --draws 30 \
