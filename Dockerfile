@@ -46,6 +46,8 @@ COPY trainer/ trainer/
 COPY server/ server/
 COPY robot_client/ robot_client/
 COPY diffuseloco_cli/ diffuseloco_cli/
+# `diffuseloco bench` runs on the robot's own computer too.
+COPY bench/ bench/
 
 # A regular (non-editable) install, so the runtime stage needs only /opt/venv, not /src.
 RUN pip install '.[serve]' \

@@ -188,5 +188,10 @@ def test_dockerignore_keeps_the_context_small() -> None:
     text = (REPO / "Dockerfile").read_text()
     copied = set(re.findall(r"^COPY (?!--from)(\S+)", text, re.M))
     assert {c.rstrip("/") for c in copied} <= included | {"pyproject.toml", "README.md"}
-    for package in ("protocol", "sim", "trainer", "server", "robot_client", "diffuseloco_cli"):
+    # Every package the wheel is built from, as pyproject.toml lists them: a package missing from
+    # the image breaks `diffuseloco` at import (bench/ once did, in `docker compose up`).
+    setuptools = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    packages = [p.rstrip("*") for p in setuptools["packages"]["find"]["include"]]
+    assert {"protocol", "server", "robot_client", "diffuseloco_cli", "bench"} <= set(packages)
+    for package in packages:
         assert package in included and f"COPY {package}/" in text, package
