@@ -151,6 +151,10 @@ class Go1Env:
         self.tick = 0
         self._next_kick_tick = -1
         self._action_noise = np.zeros(ACTION_DIM)
+        # Per-tick autocorrelation of the target noise: fixed by the control period.
+        self._action_noise_decay = float(
+            np.exp(-self.config.control_dt / ACTION_NOISE_TIME_CONSTANT)
+        )
 
     # ----------------------------------------------------------------- episode
     def reset(self, seed: int | None = None, dynamics: Dynamics | None = None) -> Observation:
@@ -185,9 +189,11 @@ class Go1Env:
             self._kick()
             self._next_kick_tick = self._draw_kick_tick(self.tick)
         if self.dynamics.action_noise_std > 0:
-            decay = float(np.exp(-self.config.control_dt / ACTION_NOISE_TIME_CONSTANT))
             self._action_noise = ou_noise_step(
-                self._action_noise, self.dynamics.action_noise_std, decay, self._rng
+                self._action_noise,
+                self.dynamics.action_noise_std,
+                self._action_noise_decay,
+                self._rng,
             )
             action = action + self._action_noise
         self._advance(action)
