@@ -16,6 +16,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
+from protocol.codec import MAX_HISTORY
 from protocol.settings import POSITIONAL, Settings, add_arguments, from_args
 from trainer.config import config_names
 
@@ -46,6 +47,12 @@ class TrainSettings(Settings):
     )
     clip_sample: float | None = Field(None, description="|x0| bound, normalized")
     dropout: float | None = Field(None, description="dropout in the decoder (attention and MLP)")
+    history: int | None = Field(
+        None,
+        ge=1,
+        le=MAX_HISTORY,
+        description="h, the I/O and goal tokens the policy sees (paper: 8)",
+    )
     train_steps: int | None = Field(None, description="K of the DDPM schedule")
     action_quantile: float | None = Field(
         None, description="fit the action normalizer on the [q, 1-q] quantiles instead of min/max"
@@ -95,6 +102,8 @@ def _train(args: argparse.Namespace) -> int:
         model["clip_sample"] = settings.clip_sample
     if settings.dropout is not None:
         model["attn_dropout"] = settings.dropout
+    if settings.history is not None:
+        model["history"] = settings.history
     if settings.train_steps is not None:
         model["train_steps"] = settings.train_steps
         if cfg.model.sampler == "ddpm":  # DDPM samples every training step

@@ -37,3 +37,18 @@ def test_train_then_export(synthetic_zarr, tmp_path) -> None:
     out = tmp_path / "tiny.onnx"
     assert main(["export", str(run), "--out", str(out)]) == 0
     assert read_metadata(out)["sampler"] == "ddpm"
+
+
+def test_history_flag_sets_the_checkpoints_h(synthetic_zarr, tmp_path) -> None:
+    run = tmp_path / "runs" / "h4"
+    argv = ["train", "--data", str(synthetic_zarr), "--config", "tiny", "--out", str(run)]
+    assert main([*argv, "--samples", "64", "--batch-size", "32", "--history", "4"]) == 0
+    out = tmp_path / "h4.onnx"
+    assert main(["export", str(run), "--out", str(out)]) == 0
+    assert read_metadata(out)["history"] == 4
+
+
+def test_history_flag_out_of_range_is_refused(synthetic_zarr, tmp_path, capsys) -> None:
+    argv = ["train", "--data", str(synthetic_zarr), "--config", "tiny", "--out", str(tmp_path)]
+    assert main([*argv, "--history", "0"]) != 0
+    assert "history" in capsys.readouterr().err
