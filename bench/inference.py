@@ -22,6 +22,9 @@ shipped file as it is (`checkpoint-file`) and every other variant on its archite
   (`FusionOptions`: self- and cross-attention kernels, residual-norm form);
 - product: exactly what the server runs — `diffuseloco export`'s default output loaded by
   `server.engine.InferenceEngine` (ORT CPU, intra/inter-op 1) and called through `.infer`;
+- product-iree: the same file through the same engine with `EngineConfig(backend="iree")` (the
+  graph compiled by IREE for this CPU, `server.iree_backend`; each batch size of the run
+  compiled), only where the `iree` extra is importable;
 - product-int8w (lossy): `diffuseloco export --weights int8` (the per-step matrices as 8-bit
   MatMulNBits, `trainer.onnx_quantize`) through the same engine, a form the server also serves;
 - other lossy variants (flagged): the product graph in fp16 and with 4-bit per-step weights, and
@@ -204,7 +207,13 @@ def torch_variants(policy) -> list[Variant]:
 
 
 def onnx_variants(
-    policy, cfg, workdir: Path, with_lossy: bool, names: set[str] | None, checkpoint: Path | None
+    policy,
+    cfg,
+    workdir: Path,
+    with_lossy: bool,
+    names: set[str] | None,
+    checkpoint: Path | None,
+    batches: tuple[int, ...] = (1,),
 ):
     """Every ONNX form; exports go to `workdir`."""
     import onnx
@@ -248,6 +257,8 @@ def onnx_variants(
                 note="diffuseloco export → server.engine (fused[contrib/contrib/add])",
             )
         )
+    if wanted("product-iree"):
+        out += iree_variants(product, workdir, batches)
     if with_lossy and wanted("product-int8w"):
         product_int8 = workdir / "product_int8.onnx"
         export_policy(policy, product_int8, config=cfg, weights="int8")
@@ -273,6 +284,24 @@ def onnx_variants(
             )
         )
     return out
+
+
+def iree_variants(product: Path, workdir: Path, batches: tuple[int, ...]) -> list[Variant]:
+    """The product file on the engine's IREE backend, every batch size of the run compiled."""
+    from server import iree_backend
+    from server.engine import EngineConfig, InferenceEngine
+
+    if not iree_backend.available():
+        logger.warning("product-iree left out: the iree extra is not installed")
+        return []
+    config = EngineConfig(
+        backend="iree",
+        iree_batch_sizes=tuple(sorted({1, *batches})),
+        iree_cache_dir=str(workdir / "iree"),
+    )
+    engine = InferenceEngine.from_path(product, config)
+    note = f"diffuseloco export → server.engine, {engine.providers[0]}"
+    return [Variant("product-iree", lambda f: engine.infer(*(f[k] for k in f)), note=note)]
 
 
 def lossy_variants(product_model, traced: Path, wanted) -> list[Variant]:
@@ -335,7 +364,9 @@ def bench_model(name: str, args, workdir: Path) -> tuple[list[dict], dict]:
     variants = [v for v in torch_variants(policy) if names is None or v.name in names]
     if not any(v.name == "pytorch-eager" for v in variants):
         variants = torch_variants(policy)[:1] + variants  # the baseline is always measured
-    variants += onnx_variants(policy, cfg, workdir, not args.no_lossy, names, checkpoint)
+    variants += onnx_variants(
+        policy, cfg, workdir, not args.no_lossy, names, checkpoint, tuple(args.batches)
+    )
     rows = []
     for batch in args.batches:
         rows += bench_batch(name, variants, policy, batch, same_weights, args)

@@ -97,6 +97,19 @@ class ServerSettings(ZenohSettings):
         "all", description="ORT graph optimization level"
     )
     warmup_runs: int = Field(3, ge=0, description="inference runs on a model before it serves")
+    backend: Literal["onnxruntime", "iree"] = Field(
+        "onnxruntime",
+        description="what runs the checkpoint: ONNX Runtime, or the graph compiled by IREE "
+        "(needs the iree extra)",
+    )
+    iree_batch_sizes: Annotated[tuple[int, ...], NoDecode] = Field(
+        (1,),
+        description="batch sizes compiled for --backend iree, comma-separated, 1 among them "
+        "(larger batches run in pieces of these)",
+    )
+    iree_cache_dir: str = Field(
+        "", description="where --backend iree keeps compiled checkpoints (default ~/.cache)"
+    )
     seed: int = Field(0, description="base seed of the per-robot noise generators")
     deadline_slack_ms: float = Field(
         0.0, ge=0.0, description="tolerated robot/server clock skew, ms"
@@ -114,6 +127,13 @@ class ServerSettings(ZenohSettings):
     def _split_providers(cls, value: object) -> object:
         if isinstance(value, str):
             value = tuple(p.strip().lower() for p in value.split(",") if p.strip())
+        return value
+
+    @field_validator("iree_batch_sizes", mode="before")
+    @classmethod
+    def _split_batch_sizes(cls, value: object) -> object:
+        if isinstance(value, str):
+            value = tuple(int(b) for b in value.split(",") if b.strip())
         return value
 
     @field_validator("allowed_hosts", mode="before")
@@ -174,6 +194,9 @@ class ServerSettings(ZenohSettings):
             inter_op_threads=self.inter_op_threads,
             graph_optimization=self.graph_optimization,
             warmup_runs=self.warmup_runs,
+            backend=self.backend,
+            iree_batch_sizes=self.iree_batch_sizes,
+            iree_cache_dir=self.iree_cache_dir,
         )
 
     def probe_config(self) -> ProbeConfig:

@@ -1,5 +1,9 @@
 """The inference engine: one ONNX Runtime session over one validated checkpoint.
 
+`EngineConfig(backend="iree")` runs inference through the checkpoint compiled by IREE instead
+(`server.iree_backend`, optional: `pip install -e .[iree]`); ONNX Runtime still loads and
+validates the file, and stays the default.
+
 Usable on its own (no Zenoh, no HTTP), e.g. as an in-process policy for evaluation:
 
     from server.engine import EngineConfig, InferenceEngine, NoiseSource
@@ -22,7 +26,7 @@ import time
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import onnxruntime as ort
@@ -31,6 +35,9 @@ from protocol import spaces
 from protocol.checkpoint_metadata import CheckpointMetadata
 from server.errors import CheckpointError
 from server.metadata import parse_metadata
+
+if TYPE_CHECKING:
+    from server.iree_backend import IreeBackend
 
 logger = logging.getLogger(__name__)
 
@@ -41,6 +48,7 @@ PROVIDERS: dict[str, str] = {
     "tensorrt": "TensorrtExecutionProvider",
     "openvino": "OpenVINOExecutionProvider",
 }
+BACKENDS = ("onnxruntime", "iree")
 GRAPH_OPT_LEVELS: dict[str, ort.GraphOptimizationLevel] = {
     "disable": ort.GraphOptimizationLevel.ORT_DISABLE_ALL,
     "basic": ort.GraphOptimizationLevel.ORT_ENABLE_BASIC,
@@ -58,8 +66,19 @@ class EngineConfig:
     inter_op_threads: int = 1
     graph_optimization: str = "all"
     warmup_runs: int = 3
+    backend: str = "onnxruntime"  # or "iree" (server.iree_backend)
+    iree_batch_sizes: tuple[int, ...] = (1,)  # sizes compiled for "iree"; 1 must be among them
+    iree_cache_dir: str = (
+        ""  # compiled modules by checkpoint sha256; "" = ~/.cache/diffuseloco/iree
+    )
 
     def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"`backend` must be one of {BACKENDS}. Got {self.backend!r}.")
+        if 1 not in self.iree_batch_sizes or min(self.iree_batch_sizes) < 1:
+            raise ValueError(
+                f"`iree_batch_sizes` must be sizes >= 1 including 1. Got {self.iree_batch_sizes}."
+            )
         unknown = [p for p in self.providers if p not in PROVIDERS]
         if unknown or not self.providers:
             raise ValueError(
@@ -167,6 +186,7 @@ class InferenceEngine:
         )
         self.fixed_batch: int | None = None  # set by _check_signature when the graph pins B
         self.providers: list[str] = list(session.get_providers())
+        self.iree: IreeBackend | None = None  # set by from_bytes for EngineConfig(backend="iree")
 
     # Construction ---------------------------------------------------------------------------
 
@@ -191,6 +211,8 @@ class InferenceEngine:
         metadata = parse_metadata(dict(session.get_modelmeta().custom_metadata_map))
         engine = cls(session, metadata, checkpoint_id_of(data), name=name)
         engine._check_signature()
+        if config.backend == "iree":
+            engine._use_iree(data, config)
         engine._smoke_test()
         engine.warm_up(config.warmup_runs)
         logger.info(
@@ -205,6 +227,22 @@ class InferenceEngine:
             (time.perf_counter() - started) * 1e3,
         )
         return engine
+
+    def _use_iree(self, data: bytes, config: EngineConfig) -> None:
+        from server import iree_backend
+
+        if not iree_backend.available():
+            raise CheckpointError("backend `iree` needs the iree extra: pip install -e .[iree]")
+        if self.fixed_batch is not None:
+            raise CheckpointError("backend `iree` needs a graph with a dynamic batch dimension")
+        cache = Path(config.iree_cache_dir) if config.iree_cache_dir else None
+        try:
+            self.iree = iree_backend.IreeBackend.compile(
+                data, config.iree_batch_sizes, cache or iree_backend.default_cache_dir()
+            )
+        except Exception as exc:  # an unsupported op, an import or compile failure
+            raise CheckpointError(f"IREE cannot compile the model: {exc}".strip()[:500]) from exc
+        self.providers = [self.iree.label]
 
     def _expected_shapes(self) -> dict[str, tuple[int | None, ...]]:
         h, n, s = self.history, self.horizon, self.sampling_steps
@@ -322,6 +360,8 @@ class InferenceEngine:
                 for i in range(batch)
             ]
             return np.concatenate(rows, axis=0)
+        if self.iree is not None:
+            return self.iree.run(feeds)
         return self.session.run(["actions"], feeds)[0]
 
     def infer_one(
