@@ -127,7 +127,7 @@ def test_sse_flood_json_layout(tmp_path: Path) -> None:
     assert all(r["requests"] > 0 and math.isfinite(r["p95_ms"]) for r in rows)
 
 
-def _inference(tmp_path: Path, *args: str) -> tuple[dict, str]:
+def _inference(tmp_path: Path, *args: str, timeout: float = 120) -> tuple[dict, str]:
     """bench/inference.py with few calls: its JSON and stdout."""
     out = tmp_path / "inference.json"
     proc = _run(
@@ -136,6 +136,7 @@ def _inference(tmp_path: Path, *args: str) -> tuple[dict, str]:
         *args,
         "--json",
         str(out),
+        timeout=timeout,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     return json.loads(out.read_text()), proc.stdout
@@ -179,3 +180,21 @@ def test_fleet_serves_the_shipped_checkpoint_by_default(tmp_path: Path) -> None:
     data, _ = _fleet(tmp_path, "1")
     assert Path(data["checkpoint"]) == Path("checkpoints/go1_walk.onnx")
     assert data["results"][0]["replies"] > 0
+
+
+def test_inference_iree_row(tmp_path: Path) -> None:
+    """`product-iree` (the `iree` extra is in `dev`, so CI has it): the product file on the
+    engine's IREE backend, each batch size compiled, as exact as ORT's product."""
+    data, stdout = _inference(
+        tmp_path,
+        *("--models", "tiny", "--batches", "1,3", "--no-roofline"),
+        *("--variants", "pytorch-eager,product,product-iree"),
+        timeout=300,
+    )
+    rows = {(r["variant"], r["batch"]): r for r in data["results"]}
+    assert {("product-iree", 1), ("product-iree", 3)} <= set(rows)
+    for batch in (1, 3):
+        row = rows[("product-iree", batch)]
+        assert row["max_abs_diff"] < 1e-4 and not row["lossy"] and row["median_ms"] > 0
+        assert "IREE llvm-cpu local-sync (batch 1,3)" in row["note"]
+    assert "| product-iree |" in stdout
