@@ -30,16 +30,17 @@ import numpy as np  # noqa: E402
 
 from protocol.spaces import ONNX_INPUTS  # noqa: E402
 from server.iree_backend import (  # noqa: E402
-    COMPILE_FLAGS,
+    TARGET_FLAGS,
     compile_module,
     entry_point,
     standard_model_at_batch,
 )
 
-# The target and CPU flags of the served form; each set adds its optimization flags to them.
-BASE_FLAGS = COMPILE_FLAGS[:3]
+# Each set adds its optimization flags to the served form's target flags.
 FLAG_SETS: dict[str, tuple[str, ...]] = {
     "O2": ("--iree-opt-level=O2",),
+    "O3": ("--iree-opt-level=O3",),
+    "O3+dt": ("--iree-opt-level=O3", "--iree-opt-data-tiling"),
     "O3+dt+uk": (
         "--iree-opt-level=O3",
         "--iree-opt-data-tiling",
@@ -90,22 +91,30 @@ def probe_model(name: str, batches: list[int], flag_sets: list[str], args) -> li
     sampler, steps = policy.config.sampler, policy.sampling_steps()
     product = build_fused_model(policy, sampler, steps)
     matmul = build_fused_model(policy, sampler, steps, FusionOptions("matmul", "matmul"))
+    data = product.SerializeToString()
+    dynamic = None
+    if args.dynamic_batch:  # one module for every batch size, against one per size
+        started = time.perf_counter()
+        dynamic = compile_module(data, None, TARGET_FLAGS + FLAG_SETS["O2"])
+        dynamic_s = time.perf_counter() - started
     rows = []
     for batch in batches:
         forms = [
             Form("ort-product", ort_runner(product), "fused[contrib/contrib/add], ORT"),
             Form("ort-matmul", ort_runner(matmul), "fused[matmul/matmul/add], ORT"),
         ]
-        data = product.SerializeToString()
         std = standard_model_at_batch(data, batch)
         forms.append(Form("ort-standard", ort_runner(std), "the graph IREE compiles, on ORT"))
         for flag_name in flag_sets:
             started = time.perf_counter()
-            vmfb = compile_module(data, batch, BASE_FLAGS + FLAG_SETS[flag_name])
+            vmfb = compile_module(data, batch, TARGET_FLAGS + FLAG_SETS[flag_name])
             seconds = time.perf_counter() - started
             note = " ".join(FLAG_SETS[flag_name])
             forms.append(Form(f"iree[{flag_name}]", iree_runner(vmfb), note, seconds))
             print(f"{name} batch {batch} {flag_name}: compiled in {seconds:.1f} s", flush=True)
+        if dynamic is not None:
+            note = "O2, batch dimension left dynamic"
+            forms.append(Form("iree[O2,dynamic]", iree_runner(dynamic), note, dynamic_s))
         feeds = make_feeds(policy, steps, args.check_inputs, batch=batch)
         reference = [forms[0].run(f) for f in feeds]
         diffs = {
@@ -154,6 +163,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--models", default="shipped,walk,five-skill")
     parser.add_argument("--batches", default="1,32")
     parser.add_argument("--flags", default=",".join(FLAG_SETS), help="names in FLAG_SETS")
+    parser.add_argument("--dynamic-batch", action="store_true", help="also a dynamic-batch module")
     parser.add_argument("--calls", type=int, default=150)
     parser.add_argument("--warmup", type=int, default=10)
     parser.add_argument("--rounds", type=int, default=3)

@@ -7,7 +7,7 @@ compiled for `llvm-cpu` with the host's instruction set and run on the `local-sy
 calling thread only, like ORT with one intra-op thread).
 
 Batch sizes are compiled, not dynamic: a dynamic batch dimension measured 5-10x slower than a
-pinned one (bench/iree_probe.py). The engine compiles each size in `batch_sizes` (1 always among
+pinned one (`bench/iree_probe.py --dynamic-batch`). The engine compiles each size in `batch_sizes` (1 always among
 them) and runs a batch of B as pieces of the largest compiled size that fits, so no request is
 padded and every row is computed exactly as at its own size. Each compiled module is cached on
 disk under the checkpoint's sha256, the batch size and a digest of the compiler's version and
@@ -33,14 +33,20 @@ import numpy as np
 
 from protocol import spaces
 
-# Chosen from the probe's flag sets (README, "Another compiler: IREE"): O2 was as fast as O3 with
-# data tiling and ukernels at batch 1 and faster at batch 32, and compiles quicker.
-COMPILE_FLAGS = (
+TARGET_FLAGS = (
     "--iree-hal-target-device=local",
     "--iree-hal-local-target-device-backends=llvm-cpu",
     "--iree-llvmcpu-target-cpu=host",
-    "--iree-opt-level=O2",
 )
+# Chosen by bench/iree_probe.py (README, "Another compiler: IREE"): at batch 1 data tiling with
+# ukernels made `walk` 27 % faster than O2 (the DDPM's cost was the same); at batch 32 it was
+# 13-20 % slower than O2 on both, so batches compile with O2.
+SINGLE_FLAGS = (
+    "--iree-opt-level=O3",
+    "--iree-opt-data-tiling",
+    "--iree-llvmcpu-enable-ukernels=all",
+)
+BATCHED_FLAGS = ("--iree-opt-level=O2",)
 DRIVER = "local-sync"
 
 
@@ -60,28 +66,40 @@ def default_cache_dir() -> Path:
     return Path(base) / "diffuseloco" / "iree"
 
 
-def _toolchain_digest() -> str:
-    """Changes with the compiler's version or flags, so a stale module is never reused."""
+def compile_flags(batch: int) -> tuple[str, ...]:
+    return TARGET_FLAGS + (SINGLE_FLAGS if batch == 1 else BATCHED_FLAGS)
+
+
+def _toolchain_digest(batch: int) -> str:
+    """Changes with the compiler's version, its flags or the rewrite, so a stale module is never
+    reused."""
     from iree.compiler.version import VERSION
 
-    return hashlib.sha256(" ".join((VERSION, *COMPILE_FLAGS)).encode()).hexdigest()[:12]
+    from server.onnx_standard import FORM_VERSION
+
+    text = " ".join((VERSION, *compile_flags(batch), f"form{FORM_VERSION}"))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-def standard_model_at_batch(data: bytes, batch: int):
-    """The checkpoint as default-domain ONNX with its batch dimension pinned to `batch`."""
+def standard_model_at_batch(data: bytes, batch: int | None):
+    """The checkpoint as default-domain ONNX with its batch dimension pinned to `batch` (None:
+    left dynamic, only for bench/iree_probe.py's comparison)."""
     import onnx
 
     from server.onnx_standard import to_standard
 
     model = to_standard(onnx.load_from_string(data))
     graph = model.graph
-    for value in [*graph.input, *graph.output]:
+    for value in [*graph.input, *graph.output] if batch is not None else []:
         value.type.tensor_type.shape.dim[0].dim_value = batch
     return model
 
 
-def compile_module(data: bytes, batch: int, flags: tuple[str, ...] = COMPILE_FLAGS) -> bytes:
-    """The IREE module (vmfb) of the checkpoint `data` at batch size `batch` (no cache)."""
+def compile_module(data: bytes, batch: int | None, flags: tuple[str, ...] | None = None) -> bytes:
+    """The IREE module (vmfb) of the checkpoint `data` at batch size `batch` (no cache), with
+    `compile_flags(batch)` unless `flags` are given."""
+    if flags is None:
+        flags = compile_flags(batch or 0)
     import onnx
     from iree.compiler.tools import binaries
 
@@ -103,7 +121,7 @@ def _run(cmd: list[str]) -> None:
 
 def cached_module(data: bytes, batch: int, cache_dir: Path) -> bytes:
     """`compile_module`, read from `cache_dir` when this checkpoint was compiled before."""
-    key = f"{hashlib.sha256(data).hexdigest()}-b{batch}-{_toolchain_digest()}.vmfb"
+    key = f"{hashlib.sha256(data).hexdigest()}-b{batch}-{_toolchain_digest(batch)}.vmfb"
     path = cache_dir / key
     if path.is_file():
         return path.read_bytes()

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 MS_DOMAIN = "com.microsoft"
+FORM_VERSION = 2  # bump when the rewrite changes: compiled caches key on it
 MASKED_SCORE = -1e9  # exp underflows to exactly 0 in float32, as ORT's causal mask does
 
 
@@ -32,7 +33,7 @@ class _Rewriter:
     """Collects the replacement nodes and the constants they need."""
 
     graph: Any
-    last_dims: dict[str, int]  # tensor -> its last dimension, where shape inference knows it
+    shapes: dict[str, tuple[int | None, ...]]  # tensor -> its dims, None where inference has none
     nodes: list[Any] = field(default_factory=list)
     inits: list[Any] = field(default_factory=list)
     count: int = 0
@@ -104,15 +105,27 @@ def _attention(rw: _Rewriter, node, attrs: dict[str, Any]) -> None:
         rw.op("Slice", [qkv, rw.const([i * heads]), rw.const([(i + 1) * heads]), rw.const([1])])
         for i in range(3)
     )
-    # Causal: query i sees keys 0..i. Built from the runtime length: (S, S) via Range + compare.
-    length = rw.op("Gather", [rw.op("Shape", [node.input[0]]), rw.const(1)], axis=0)
-    pos = rw.op("Range", [rw.const(0), length, rw.const(1)])
-    later = rw.op(
-        "Greater",
-        [rw.op("Unsqueeze", [pos, rw.const([0])]), rw.op("Unsqueeze", [pos, rw.const([1])])],
-    )
-    mask = rw.op("Where", [later, rw.const(MASKED_SCORE), rw.const(0.0)])
+    # Causal: query i sees keys 0..i. A constant (S, S) mask, so every compiler sees its shape.
+    length = _sequence_length(rw, node.input[0])
+    if not length:
+        raise UnsupportedGraph(f"{node.name}: `Attention` needs a static sequence length")
+    mask = rw.const(np.triu(np.full((length, length), MASKED_SCORE, np.float32), k=1))
     rw.merge_heads(rw.attend(q, k, v, scale, mask), heads, head_size, node.output[0])
+
+
+def _sequence_length(rw: _Rewriter, name: str) -> int | None:
+    """Axis 1 of a (B, S, d) tensor: from shape inference, or from the constant target of the
+    `Reshape` that made it (inference stops at the contrib ops, whose outputs it cannot type)."""
+    if (known := rw.shapes.get(name, (None, None))[1]) is not None:
+        return known
+    from onnx import numpy_helper
+
+    producer = next((n for n in rw.graph.node if name in n.output), None)
+    inits = {i.name: i for i in rw.graph.initializer}
+    if producer is None or producer.op_type != "Reshape" or producer.input[1] not in inits:
+        return None
+    target = numpy_helper.to_array(inits[producer.input[1]])
+    return int(target[1]) if target.shape == (3,) and target[1] > 0 else None
 
 
 def _multi_head_attention(rw: _Rewriter, node, attrs: dict[str, Any]) -> None:
@@ -137,7 +150,7 @@ def _head_size(rw: _Rewriter, node, heads: int) -> int:
         (node.input[0], False),
         (node.input[6] if len(node.input) > 6 else "", True),
     ):
-        last = rw.last_dims.get(name)
+        last = rw.shapes.get(name, (None,))[-1]
         if last:
             return last if per_head else last // heads
     raise UnsupportedGraph(f"{node.name}: the head size cannot be inferred")
@@ -164,16 +177,15 @@ def _fused_matmul(rw: _Rewriter, node, attrs: dict[str, Any]) -> None:
     rw.op("MatMul", [node.input[0], kt], node.output[0])
 
 
-def _last_dims(model) -> dict[str, int]:
+def _shapes(model) -> dict[str, tuple[int | None, ...]]:
     from onnx import shape_inference
 
     inferred = shape_inference.infer_shapes(model, strict_mode=False, data_prop=True).graph
-    out = {}
-    for info in [*inferred.value_info, *inferred.input]:
-        dims = info.type.tensor_type.shape.dim
-        if dims and dims[-1].HasField("dim_value"):
-            out[info.name] = int(dims[-1].dim_value)
-    return out
+    return {
+        info.name: tuple(d.dim_value if d.HasField("dim_value") else None for d in dims)
+        for info in [*inferred.value_info, *inferred.input]
+        if (dims := info.type.tensor_type.shape.dim)
+    }
 
 
 REWRITES = {
@@ -190,7 +202,7 @@ def to_standard(model):
 
     out = onnx.ModelProto()
     out.CopyFrom(model)
-    rw = _Rewriter(out.graph, _last_dims(model))
+    rw = _Rewriter(out.graph, _shapes(model))
     for node in model.graph.node:
         if node.domain != MS_DOMAIN:
             rw.nodes.append(node)
