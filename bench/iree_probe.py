@@ -71,20 +71,9 @@ def iree_runner(vmfb: bytes):
     return lambda feed: np.asarray(entry(*(feed[k] for k in ONNX_INPUTS)))
 
 
-def ort_runner(model):
-    import onnxruntime as ort
-
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = opts.inter_op_num_threads = 1
-    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    opts.log_severity_level = 3
-    sess = ort.InferenceSession(model.SerializeToString(), opts, providers=["CPUExecutionProvider"])
-    return lambda feed: sess.run(["actions"], feed)[0]
-
-
 def probe_model(name: str, batches: list[int], flag_sets: list[str], args) -> list[dict]:
 
-    from bench.inference import load_model, make_feeds, time_variants
+    from bench.inference import _ort_session, load_model, make_feeds, time_variants
     from trainer.onnx_optimize import FusionOptions, build_fused_model
 
     policy, _cfg, label, _ckpt, _same = load_model(name, None)
@@ -100,11 +89,11 @@ def probe_model(name: str, batches: list[int], flag_sets: list[str], args) -> li
     rows = []
     for batch in batches:
         forms = [
-            Form("ort-product", ort_runner(product), "fused[contrib/contrib/add], ORT"),
-            Form("ort-matmul", ort_runner(matmul), "fused[matmul/matmul/add], ORT"),
+            Form("ort-product", _ort_session(product), "fused[contrib/contrib/add], ORT"),
+            Form("ort-matmul", _ort_session(matmul), "fused[matmul/matmul/add], ORT"),
         ]
         std = standard_model_at_batch(data, batch)
-        forms.append(Form("ort-standard", ort_runner(std), "the graph IREE compiles, on ORT"))
+        forms.append(Form("ort-standard", _ort_session(std), "the graph IREE compiles, on ORT"))
         for flag_name in flag_sets:
             started = time.perf_counter()
             vmfb = compile_module(data, batch, TARGET_FLAGS + FLAG_SETS[flag_name])

@@ -6,13 +6,13 @@ is rewritten into standard ONNX (`server.onnx_standard`), imported with `iree-im
 compiled for `llvm-cpu` with the host's instruction set and run on the `local-sync` driver (the
 calling thread only, like ORT with one intra-op thread).
 
-Batch sizes are compiled, not dynamic: a dynamic batch dimension measured 5-10x slower than a
-pinned one (`bench/iree_probe.py --dynamic-batch`). The engine compiles each size in `batch_sizes` (1 always among
-them) and runs a batch of B as pieces of the largest compiled size that fits, so no request is
-padded and every row is computed exactly as at its own size. Each compiled module is cached on
-disk under the checkpoint's sha256, the batch size and a digest of the compiler's version and
-flags: the first load of a checkpoint pays the compile (about 20 s per size for the shipped
-DDPM on one core), later loads read the file.
+Batch sizes are compiled, not dynamic: a dynamic batch dimension measured 2-3x slower than a
+pinned one (`bench/iree_probe.py --dynamic-batch`). The engine compiles each size in
+`batch_sizes` (1 always among them) and runs a batch of B as pieces of the largest compiled size
+that fits, so no request is padded. Each compiled module is cached on disk under the
+checkpoint's sha256, the batch size and a digest of the compiler's version, its flags, the host
+CPU and the rewrite's version: the first load of a checkpoint pays the compile (15-25 s per size
+for the shipped DDPM on one core), later loads read the file.
 
 Needs `pip install -e .[iree]` (iree-base-compiler, iree-base-runtime, onnx); torch-free.
 """
@@ -33,20 +33,17 @@ import numpy as np
 
 from protocol import spaces
 
+# One module call at a time: IREE does not document a context as safe for concurrent calls, so
+# several inference workers share one compiled module in turn (ORT's sessions run in parallel).
 TARGET_FLAGS = (
     "--iree-hal-target-device=local",
     "--iree-hal-local-target-device-backends=llvm-cpu",
     "--iree-llvmcpu-target-cpu=host",
 )
-# Chosen by bench/iree_probe.py (README, "Another compiler: IREE"): at batch 1 data tiling with
-# ukernels made `walk` 27 % faster than O2 (the DDPM's cost was the same); at batch 32 it was
-# 13-20 % slower than O2 on both, so batches compile with O2.
-SINGLE_FLAGS = (
-    "--iree-opt-level=O3",
-    "--iree-opt-data-tiling",
-    "--iree-llvmcpu-enable-ukernels=all",
-)
-BATCHED_FLAGS = ("--iree-opt-level=O2",)
+# Chosen by bench/iree_probe.py (README, "Another compiler: IREE"): on the shipped DDPM O2 beat
+# O3 with data tiling and ukernels at batch 1 (0.46 against 0.63 ms) and at batch 32 (12.5
+# against 22.2 ms); data tiling won only for `walk` at batch 1 (weights larger than L2).
+COMPILE_FLAGS = (*TARGET_FLAGS, "--iree-opt-level=O2")
 DRIVER = "local-sync"
 
 
@@ -66,18 +63,30 @@ def default_cache_dir() -> Path:
     return Path(base) / "diffuseloco" / "iree"
 
 
-def compile_flags(batch: int) -> tuple[str, ...]:
-    return TARGET_FLAGS + (SINGLE_FLAGS if batch == 1 else BATCHED_FLAGS)
+def _host_cpu() -> str:
+    """The CPU's model and feature flags: `target-cpu=host` code may not run on another CPU, and a
+    cache directory can be shared between machines."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return "unknown"
+    wanted = ("model name", "flags")
+    found = {
+        k.strip(): v.strip()
+        for k, _, v in (ln.partition(":") for ln in lines)
+        if k.strip() in wanted
+    }
+    return " ".join(found.get(k, "") for k in wanted)
 
 
-def _toolchain_digest(batch: int) -> str:
-    """Changes with the compiler's version, its flags or the rewrite, so a stale module is never
-    reused."""
+def _toolchain_digest() -> str:
+    """Changes with the compiler's version, its flags, the host CPU or the rewrite, so a stale
+    module is never reused."""
     from iree.compiler.version import VERSION
 
     from server.onnx_standard import FORM_VERSION
 
-    text = " ".join((VERSION, *compile_flags(batch), f"form{FORM_VERSION}"))
+    text = " ".join((VERSION, *COMPILE_FLAGS, f"form{FORM_VERSION}", _host_cpu()))
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
@@ -95,11 +104,8 @@ def standard_model_at_batch(data: bytes, batch: int | None):
     return model
 
 
-def compile_module(data: bytes, batch: int | None, flags: tuple[str, ...] | None = None) -> bytes:
-    """The IREE module (vmfb) of the checkpoint `data` at batch size `batch` (no cache), with
-    `compile_flags(batch)` unless `flags` are given."""
-    if flags is None:
-        flags = compile_flags(batch or 0)
+def compile_module(data: bytes, batch: int | None, flags: tuple[str, ...] = COMPILE_FLAGS) -> bytes:
+    """The IREE module (vmfb) of the checkpoint `data` at batch size `batch` (no cache)."""
     import onnx
     from iree.compiler.tools import binaries
 
@@ -121,7 +127,7 @@ def _run(cmd: list[str]) -> None:
 
 def cached_module(data: bytes, batch: int, cache_dir: Path) -> bytes:
     """`compile_module`, read from `cache_dir` when this checkpoint was compiled before."""
-    key = f"{hashlib.sha256(data).hexdigest()}-b{batch}-{_toolchain_digest(batch)}.vmfb"
+    key = f"{hashlib.sha256(data).hexdigest()}-b{batch}-{_toolchain_digest()}.vmfb"
     path = cache_dir / key
     if path.is_file():
         return path.read_bytes()
