@@ -68,9 +68,8 @@ class EngineConfig:
     warmup_runs: int = 3
     backend: str = "onnxruntime"  # or "iree" (server.iree_backend)
     iree_batch_sizes: tuple[int, ...] = (1,)  # sizes compiled for "iree"; 1 must be among them
-    iree_cache_dir: str = (
-        ""  # compiled modules by checkpoint sha256; "" = ~/.cache/diffuseloco/iree
-    )
+    # Where "iree" keeps compiled modules, by checkpoint sha256; "" = ~/.cache/diffuseloco/iree.
+    iree_cache_dir: str = ""
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
