@@ -96,6 +96,12 @@ def machine_info() -> dict[str, Any]:
             info[module] = __import__(module).__version__
         except (ImportError, AttributeError):
             continue
+    try:  # the `iree` extra: iree.runtime has no __version__
+        from iree.runtime.version import VERSION
+
+        info["iree"] = VERSION
+    except ImportError:
+        pass
     return info
 
 

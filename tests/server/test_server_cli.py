@@ -87,7 +87,8 @@ def test_serves_and_stops_on_sigterm(ckpt_dir: Path) -> None:
 def test_server_never_imports_torch() -> None:
     code = (
         "import sys, server.cli, server.runner, server.api, server.engine, server.checkpoints; "
-        "import server.inference_service, server.config; "
+        "import server.inference_service, server.config, server.onnx_standard; "
+        "import server.iree_backend as ib; assert ib.available(); "  # the optional backend too
         "bad = [m for m in sys.modules if m == 'torch' or m.startswith('torch.')]; "
         "print(bad); sys.exit(1 if bad else 0)"
     )
