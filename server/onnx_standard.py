@@ -21,7 +21,7 @@ import numpy as np
 
 MS_DOMAIN = "com.microsoft"
 FORM_VERSION = 2  # bump when the rewrite changes: compiled caches key on it
-MASKED_SCORE = -1e9  # exp underflows to exactly 0 in float32, as ORT's causal mask does
+MASKED_SCORE = -1e9  # exp underflows to exactly 0 in float32: masked keys get no weight, as in ORT
 
 
 class UnsupportedGraph(ValueError):
