@@ -41,6 +41,7 @@ FLAG_SETS: dict[str, tuple[str, ...]] = {
     "O2": ("--iree-opt-level=O2",),
     "O3": ("--iree-opt-level=O3",),
     "O3+dt": ("--iree-opt-level=O3", "--iree-opt-data-tiling"),
+    "O2+aggr": ("--iree-opt-level=O2", "--iree-dispatch-creation-enable-aggressive-fusion"),
     "O3+dt+uk": (
         "--iree-opt-level=O3",
         "--iree-opt-data-tiling",
