@@ -96,3 +96,15 @@ def test_server_settings_reach_the_engine_config() -> None:
     config = settings.engine_config()
     assert (config.backend, config.iree_batch_sizes) == ("iree", (1, 8, 32))
     assert ServerSettings(insecure_local=True).engine_config().backend == "onnxruntime"
+
+
+def test_shipped_default_checkpoint_runs_the_same(tmp_path: Path) -> None:
+    """The trained go1_walk.onnx (real weights), batch 3 as three compiled batch-1 calls."""
+    shipped = Path(__file__).resolve().parents[2] / "checkpoints" / "go1_walk.onnx"
+    config = EngineConfig(backend="iree", iree_cache_dir=str(tmp_path), warmup_runs=0)
+    iree = InferenceEngine.from_path(shipped, config)
+    ort_engine = InferenceEngine.from_path(shipped, EngineConfig(warmup_runs=0))
+    states, actions, goals, noise = ort_engine._smoke_inputs(3)
+    states = states + np.random.default_rng(0).normal(0, 0.3, states.shape).astype(np.float32)
+    want = ort_engine.infer(states, actions, goals, noise)
+    np.testing.assert_allclose(iree.infer(states, actions, goals, noise), want, rtol=0, atol=1e-5)
