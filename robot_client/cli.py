@@ -73,7 +73,8 @@ def _robot(args: argparse.Namespace) -> int:
     with client:
         print(
             f"robot {config.robot_id}: {'lockstep' if config.lockstep else 'real time'}"
-            f" x{config.realtime_factor:g}, h={config.history}; Ctrl-C stops",
+            f" x{config.realtime_factor:g}, h={config.history} until the server names its own;"
+            " Ctrl-C stops",
             flush=True,
         )
         summary = client.run(duration=settings.duration or None, stop=stop)

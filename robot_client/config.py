@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pydantic import Field, model_validator
 
 from protocol import go1
+from protocol.codec import MAX_HISTORY
 from protocol.keys import DEFAULT_PREFIX, validate_id
 from protocol.session import ZenohConfig, ZenohSettings
 from protocol.spaces import CONTROL_DT, DEFAULT_HISTORY, GOAL_DIM, GOAL_FIELDS
@@ -29,7 +30,8 @@ class RobotClientConfig:
     realtime_factor: float = 1.0  # real-time mode: simulated seconds per wall second
     reply_timeout: float = 5.0  # s, lockstep: longest wait for one reply
     startup_wait: float = 10.0  # s to wait for a reachable policy before tick 0 (then start anyway)
-    history: int = DEFAULT_HISTORY  # h tokens per request; must match the checkpoint's h
+    # h tokens per request until the server names the active checkpoint's h (then that one).
+    history: int = DEFAULT_HISTORY
     default_goal: tuple[float, float, float] = DEFAULT_GOAL
     seed: int = 0  # episode e resets the simulator with seed + e
     randomize: bool = False  # draw per-episode dynamics (sim.randomization) instead of nominal
@@ -55,8 +57,8 @@ class RobotClientConfig:
             raise ValueError(f"`reply_timeout` must be > 0. Got {self.reply_timeout}.")
         if self.startup_wait < 0.0:
             raise ValueError(f"`startup_wait` must be >= 0. Got {self.startup_wait}.")
-        if not 1 <= self.history <= 64:
-            raise ValueError(f"`history` must be in 1..64. Got {self.history}.")
+        if not 1 <= self.history <= MAX_HISTORY:
+            raise ValueError(f"`history` must be in 1..{MAX_HISTORY}. Got {self.history}.")
         if len(self.default_goal) != GOAL_DIM or not all(map(math.isfinite, self.default_goal)):
             raise ValueError(
                 f"`default_goal` must be {GOAL_DIM} finite numbers. Got {self.default_goal}."
@@ -93,7 +95,9 @@ class RobotSettings(ZenohSettings):
     )
     seed: int = Field(_DEFAULT.seed, description="episode e uses seed+e")
     history: int = Field(
-        _DEFAULT.history, description="h tokens per request; must match the checkpoint"
+        _DEFAULT.history,
+        description="h tokens per request until the server names the active checkpoint's h, "
+        "which the robot then follows (also after a checkpoint swap)",
     )
     default_height: float = Field(
         go1.HOME_TRUNK_HEIGHT,

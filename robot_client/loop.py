@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from protocol import go1
+from protocol.codec import MAX_HISTORY
 from protocol.keys import KeySpace
 from protocol.messages import InferenceRequest, RobotMode, RobotState, Telemetry
 from protocol.spaces import NUM_JOINTS
@@ -87,7 +88,9 @@ class RobotClient:
         self.clock = clock
         low, high = joint_limits()
         self.modes = ModeMachine(config.safety, self.stand_action, float(self.env.kp), low, high)
-        self.history = ProprioHistory(config.history, self.stand_action)
+        # Room for any h a checkpoint may have, so a swap to a longer h gets real tokens at once.
+        self.history = ProprioHistory(MAX_HISTORY, self.stand_action)
+        self.request_history = config.history  # h sent: the setting until the server names one
         self.gait = GaitMonitor()
         self.buffer = PlanBuffer()
         self.episode = -1
@@ -261,7 +264,7 @@ class RobotClient:
     # ----------------------------------------------------------------- requests and replies
     def _send_request(self, tick: int, index: int) -> None:
         self.seq += 1
-        states, actions, goals = self.history.arrays()
+        states, actions, goals = self.history.arrays(self._follow_checkpoint_history())
         request = InferenceRequest(
             robot_id=self.config.robot_id,
             seq=self.seq,
@@ -276,6 +279,19 @@ class RobotClient:
         self._request_for_tick[tick] = self.seq
         self._summary.requests_sent += 1
         self.transport.request(request, self.clock.query_timeout(self.horizon))
+
+    def _follow_checkpoint_history(self) -> int:
+        """The h the active checkpoint wants (the `history` setting until the server names one)."""
+        active = self.transport.history.get()
+        if active is not None and active.history != self.request_history:
+            self.request_history = active.history
+            logger.info(
+                "active checkpoint %s has h=%d; requests now carry %d tokens",
+                active.checkpoint_id,
+                active.history,
+                active.history,
+            )
+        return self.request_history
 
     def _absorb(self, items: list[Received], now_tick: int) -> None:
         summary = self._summary

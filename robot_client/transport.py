@@ -6,9 +6,11 @@ and the goal ranges.
 
 Zenoh runs callbacks on its own threads; they only decode and hand the result to a thread-safe slot
 (`ReplyInbox`, `GoalGate`) that the control loop reads. Replies count only from a trusted server
-(`ServerTrust`); goals only in sequence and inside the active checkpoint's ranges (`GoalGate`),
-which the robot asks the server for (`<prefix>/policy/checkpoint`) whenever a trusted reply names
-a checkpoint it has no ranges for. Reconnection is Zenoh's: a peer or client
+(`ServerTrust`); goals only in sequence and inside the active checkpoint's ranges (`GoalGate`).
+The robot asks the server for the active checkpoint's info (`<prefix>/policy/checkpoint`) whenever
+a trusted reply names a checkpoint it has no ranges for, or a `MODEL_MISMATCH` error says its
+requests carry the wrong history length; the info gives the goal ranges and the checkpoint's h
+(`CheckpointHistory`), which the loop then sends. Reconnection is Zenoh's: a peer or client
 session with `connect` endpoints keeps retrying them, so the loop never has to notice an outage
 (it just gets no replies and falls back). Only the first open of a client-mode session fails while
 no router is up; `open_with_retry` keeps trying until it succeeds or the caller gives up.
@@ -24,7 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from protocol.codec import decode, encode
-from protocol.errors import ProtocolError
+from protocol.errors import ErrorCode, ProtocolError
 from protocol.keys import KeySpace
 from protocol.messages import (
     CheckpointInfo,
@@ -36,6 +38,7 @@ from protocol.messages import (
     Telemetry,
 )
 from protocol.session import ZenohConfig
+from robot_client.checkpoint_history import CheckpointHistory
 from robot_client.goal_gate import GoalGate, parse_goal_ranges
 from robot_client.inference_client import (
     TRANSPORT_CODE,
@@ -153,6 +156,7 @@ class ZenohTransport:
         self.robot_id = robot_id
         self.inbox = ReplyInbox()
         self.goals = GoalGate()
+        self.history = CheckpointHistory()
         self.trust = ServerTrust(trusted_servers)
         self.untrusted_replies = 0
         self._ask_lock = threading.Lock()
@@ -168,7 +172,7 @@ class ZenohTransport:
         self._token = s.liveliness().declare_token(keys.robot_alive(robot_id))
         self.client = InferenceClient(s, keys, robot_id)
         self._closed = False
-        self._ask_ranges()
+        self._ask_checkpoint_info()
 
     def wait_for_policy(self, timeout: float, stop: threading.Event | None = None) -> bool:
         """Block until a policy queryable for this robot is reachable (True) or `timeout` s pass."""
@@ -203,10 +207,12 @@ class ZenohTransport:
         if result.reply is not None:
             self.inbox.put(Received(seq, at, reply=result.reply))
             if result.reply.checkpoint_id != self.goals.ranges_for:
-                self._ask_ranges(expected=result.reply.checkpoint_id)
+                self._ask_checkpoint_info(expected=result.reply.checkpoint_id)
             return
         if result.error is None:  # an answer that breaks the wire contract
             logger.warning("undecodable reply to seq %d: %s", seq, result.describe())
+        elif result.code == ErrorCode.MODEL_MISMATCH:  # the active checkpoint wants another h
+            self._ask_checkpoint_info()
         self.inbox.put(Received(seq, at, error=result.error, error_code=result.code))
 
     # ----------------------------------------------------------------- goals
@@ -221,11 +227,11 @@ class ZenohTransport:
             return
         self.goals.offer(goal)
         if self.goals.ranges is None:
-            self._ask_ranges()  # the goal waits for them
+            self._ask_checkpoint_info()  # the goal waits for the ranges
 
-    def _ask_ranges(self, expected: str | None = None) -> None:
-        """Ask the server for the active checkpoint's goal ranges (non-blocking, one query in
-        flight). `expected`: the checkpoint id a trusted reply named; an answer for another
+    def _ask_checkpoint_info(self, expected: str | None = None) -> None:
+        """Ask the server for the active checkpoint's info: goal ranges and h (non-blocking, one
+        query in flight). `expected`: the checkpoint id a trusted reply named; an answer for another
         checkpoint is ignored (the next reply asks again)."""
         with self._ask_lock:
             if self._asking:
@@ -245,7 +251,7 @@ class ZenohTransport:
                 timeout=5.0,
             )
         except zenoh.ZError:
-            logger.warning("could not ask for the active checkpoint's ranges", exc_info=True)
+            logger.warning("could not ask for the active checkpoint's info", exc_info=True)
             done()
 
     def _on_checkpoint_info(self, expected: str | None, reply: Any) -> None:
@@ -256,9 +262,13 @@ class ZenohTransport:
         except ProtocolError as exc:
             logger.warning("bad checkpoint info: %s", exc)
             return
+        if expected is not None and info.checkpoint_id != expected:
+            logger.warning("checkpoint info for %s, expected %s", info.checkpoint_id, expected)
+            return
+        self.history.offer(info.checkpoint_id, info.metadata)
         ranges = parse_goal_ranges(info.metadata)
-        if ranges is None or (expected is not None and info.checkpoint_id != expected):
-            logger.warning("checkpoint info for %s does not fit", info.checkpoint_id)
+        if ranges is None:
+            logger.warning("checkpoint info for %s has no valid goal ranges", info.checkpoint_id)
             return
         self.goals.set_ranges(info.checkpoint_id, ranges)
 

@@ -14,7 +14,8 @@ from sim import constants as consts
 
 
 class ProprioHistory:
-    """A ring buffer of the last `h` tokens; `arrays()` returns them oldest first."""
+    """A ring buffer of the last `history` tokens (its capacity); `arrays()` returns them oldest first,
+    `arrays(k)` only the newest k of them (the robot keeps MAX_HISTORY and sends the server's h)."""
 
     def __init__(self, history: int, stand_action: np.ndarray | None = None) -> None:
         if history < 1:
@@ -55,9 +56,14 @@ class ProprioHistory:
             self._head = (self._head + 1) % self.history
         self._count += 1
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(states (h, 30), prev_actions (h, 12), goals (h, 3)), oldest first, copies."""
+    def arrays(self, k: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(states (k, 30), prev_actions (k, 12), goals (k, 3)): the newest k tokens (all of them
+        when k is None), oldest first, copies; before k tokens were pushed, token 0 pads the front."""
         if self._count == 0:
             raise RuntimeError("ProprioHistory.arrays() called before the first push().")
-        order = (np.arange(self.history) + self._head) % self.history
+        k = self.history if k is None else k
+        if not 1 <= k <= self.history:
+            raise ValueError(f"`k` must be in 1..{self.history}. Got {k}.")
+        # Every slot holds token 0 until it is overwritten, so the newest k slots are padded right.
+        order = (np.arange(self.history - k, self.history) + self._head) % self.history
         return self._states[order].copy(), self._actions[order].copy(), self._goals[order].copy()
