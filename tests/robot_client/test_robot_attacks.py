@@ -1,4 +1,5 @@
-"""Forged goals and forged inference replies (issue 18): the robot ignores both.
+"""Forged goals, forged inference replies (issue 18) and a bad history length in a checkpoint's
+info: the robot ignores all of them.
 
 The attacker is any session on the robot's Zenoh network (no access control in these tests,
 which is the worst case the robot itself must survive): it publishes goals out of the
@@ -7,15 +8,20 @@ checkpoint's ranges or replays old ones, and answers inference queries as a serv
 
 from __future__ import annotations
 
+import logging
 import time
 
 import numpy as np
+import pytest
 
 from protocol.codec import encode
 from protocol.keys import KeySpace
 from protocol.messages import Goal, InferenceReply, InferenceRequest
 from protocol.session import ZenohConfig, open_session
+from robot_client.checkpoint_history import parse_history
+from robot_client.config import RobotClientConfig
 from robot_client.goal_gate import GoalGate, parse_goal_ranges
+from robot_client.loop import RobotClient
 from robot_client.transport import UNTRUSTED, ZenohTransport
 from tests.support.scripted_policy import ScriptedPolicy
 from tests.support.waiting import wait_until
@@ -59,6 +65,30 @@ def test_goal_ranges_are_parsed_strictly() -> None:
         {"goal_ranges": {**good["goal_ranges"], "vx": [0, float("inf")]}},
     ):
         assert parse_goal_ranges(bad) is None, bad
+
+
+@pytest.mark.parametrize("good", [1, 4, 64])
+def test_history_is_parsed_strictly(good: int) -> None:
+    assert parse_history({"history": good}) == good
+    for bad in ({}, {"history": 0}, {"history": 65}, {"history": "4"}, {"history": 4.0}):
+        assert parse_history(bad) is None, bad
+    assert parse_history({"history": True}) is None and parse_history(None) is None
+
+
+def test_a_bad_history_in_checkpoint_info_is_ignored_with_a_warning(
+    scripted_policy, zenoh_connector, caplog
+) -> None:
+    policy: ScriptedPolicy = scripted_policy()
+    policy.history = 65  # past MAX_HISTORY: no request could carry it
+    config = RobotClientConfig(zenoh=zenoh_connector, lockstep=True, history=8, startup_wait=5.0)
+    with caplog.at_level(logging.WARNING), RobotClient(config) as client:
+        assert wait_until(lambda: client.transport.goals.ranges is not None), "no info arrived"
+        summary = client.run(ticks=10)
+        assert client.transport.history.get() is None and client.request_history == 8
+    assert {r.states.shape[0] for r in policy.requests} == {8}
+    assert not summary.errors and summary.accepted >= 9
+    warnings = [r for r in caplog.records if "names no valid history" in r.getMessage()]
+    assert len(warnings) == 1 and "65" in warnings[0].getMessage()
 
 
 def test_forged_goals_on_the_network_are_ignored(scripted_policy, zenoh_connector) -> None:

@@ -18,6 +18,7 @@ from protocol.errors import ErrorCode
 from protocol.keys import KeySpace
 from protocol.messages import CheckpointInfo, ErrorReply, InferenceReply, InferenceRequest
 from protocol.session import ZenohConfig
+from protocol.spaces import DEFAULT_HISTORY
 from sim.env import STAND_ACTION
 
 CODE_STEP = 1e-3  # rad per code unit
@@ -70,6 +71,7 @@ class ScriptedPolicy:
         self.session = zenoh.open(config.to_zenoh())
         keys = KeySpace(prefix)
         self.goal_ranges = dict(GOAL_RANGES)
+        self.history: object = DEFAULT_HISTORY  # the h its checkpoint info names
         # What a real server also does: hold a server liveliness token (robots trust only such
         # ids) and answer the checkpoint query (robots check goals against its ranges).
         self._token = self.session.liveliness().declare_token(keys.server_alive("scripted"))
@@ -77,9 +79,8 @@ class ScriptedPolicy:
         self._queryable = self.session.declare_queryable(keys.infer_all(), self._on_query)
 
     def _on_info(self, query) -> None:
-        info = CheckpointInfo(
-            "scripted.onnx", "scripted", 0, {"goal_ranges": self.goal_ranges}, active=True
-        )
+        metadata = {"goal_ranges": self.goal_ranges, "history": self.history}
+        info = CheckpointInfo("scripted.onnx", "scripted", 0, metadata, active=True)
         query.reply(query.key_expr, encode(info))
 
     def _reply(self, query, req: InferenceRequest, tick: int | None = None) -> None:
