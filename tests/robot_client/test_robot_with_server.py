@@ -43,14 +43,20 @@ def server(tmp_path, zenoh_endpoint):
         yield running
 
 
-def test_lockstep_against_the_real_server(server, zenoh_endpoint) -> None:
-    config = RobotClientConfig(
+def _lockstep_config(zenoh_endpoint: str, history: int) -> RobotClientConfig:
+    """Robot `go1` in lockstep on the test's endpoint, starting with `history` tokens a request."""
+    return RobotClientConfig(
         robot_id="go1",
         zenoh=ZenohConfig(connect=(zenoh_endpoint,)),
         lockstep=True,
-        history=4,
+        history=history,
         startup_wait=5.0,
+        reply_timeout=2.0,
     )
+
+
+def test_lockstep_against_the_real_server(server, zenoh_endpoint) -> None:
+    config = _lockstep_config(zenoh_endpoint, history=4)
     with RobotClient(config) as client:
         code, body = http_json(
             "PUT",
@@ -71,14 +77,7 @@ def test_lockstep_against_the_real_server(server, zenoh_endpoint) -> None:
 def test_the_history_setting_only_starts_the_robot_off(server, zenoh_endpoint) -> None:
     """A robot set to h=8 against an h=4 checkpoint learns h=4 from the checkpoint's info before
     its first request goes out, and walks on policy from tick 1."""
-    config = RobotClientConfig(
-        robot_id="go1",
-        zenoh=ZenohConfig(connect=(zenoh_endpoint,)),
-        lockstep=True,
-        history=8,  # the checkpoint wants 4
-        startup_wait=5.0,
-        reply_timeout=2.0,
-    )
+    config = _lockstep_config(zenoh_endpoint, history=8)  # the checkpoint wants 4
     with RobotClient(config) as client:
         deadline = time.monotonic() + 5.0
         while client.transport.history.get() is None and time.monotonic() < deadline:
@@ -112,14 +111,7 @@ def test_robot_follows_a_swap_to_a_checkpoint_with_another_history(
     _export_tiny(ckpt_dir / "a.onnx", history=8)
     _export_tiny(ckpt_dir / "b.onnx", history=4)
     settings = server_settings(ckpt_dir, zenoh_endpoint, server_id="srv-h")
-    config = RobotClientConfig(
-        robot_id="go1",
-        zenoh=ZenohConfig(connect=(zenoh_endpoint,)),
-        lockstep=True,
-        history=8,
-        startup_wait=5.0,
-        reply_timeout=2.0,
-    )
+    config = _lockstep_config(zenoh_endpoint, history=8)
     with start_server(settings) as running, RobotClient(config) as client:
         registry = running.context.registry
         old_id = registry.active.checkpoint_id
