@@ -282,7 +282,7 @@ class RobotClient:
 
     def _follow_checkpoint_history(self) -> int:
         """The h the active checkpoint wants (the `history` setting until the server names one)."""
-        active = self.transport.history.get()
+        active = self.transport.checkpoint_history.get()
         if active is not None and active.history != self.request_history:
             self.request_history = active.history
             logger.info(

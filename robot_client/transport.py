@@ -1,8 +1,8 @@
 """The robot's side of the wire: inference queries, state/telemetry publishers, the goal subscriber.
 
 Inference queries go through the one `InferenceClient` (`robot_client/inference_client.py`), which
-classifies each answer; this module adds what only the robot loop needs: the inbox, server trust
-and the goal ranges.
+classifies each answer; this module adds what only the robot loop needs: the inbox, server trust,
+the goal ranges and the active checkpoint's history length.
 
 Zenoh runs callbacks on its own threads; they only decode and hand the result to a thread-safe slot
 (`ReplyInbox`, `GoalGate`) that the control loop reads. Replies count only from a trusted server
@@ -156,7 +156,7 @@ class ZenohTransport:
         self.robot_id = robot_id
         self.inbox = ReplyInbox()
         self.goals = GoalGate()
-        self.history = CheckpointHistory()
+        self.checkpoint_history = CheckpointHistory()
         self.trust = ServerTrust(trusted_servers)
         self.untrusted_replies = 0
         self._ask_lock = threading.Lock()
@@ -265,7 +265,7 @@ class ZenohTransport:
         if expected is not None and info.checkpoint_id != expected:
             logger.warning("checkpoint info for %s, expected %s", info.checkpoint_id, expected)
             return
-        self.history.offer(info.checkpoint_id, info.metadata)
+        self.checkpoint_history.offer(info.checkpoint_id, info.metadata)
         ranges = parse_goal_ranges(info.metadata)
         if ranges is None:
             logger.warning("checkpoint info for %s has no valid goal ranges", info.checkpoint_id)

@@ -84,7 +84,7 @@ def test_a_bad_history_in_checkpoint_info_is_ignored_with_a_warning(
     with caplog.at_level(logging.WARNING), RobotClient(config) as client:
         assert wait_until(lambda: client.transport.goals.ranges is not None), "no info arrived"
         summary = client.run(ticks=10)
-        assert client.transport.history.get() is None and client.request_history == 8
+        assert client.transport.checkpoint_history.get() is None and client.request_history == 8
     assert {r.states.shape[0] for r in policy.requests} == {8}
     assert not summary.errors and summary.accepted >= 9
     warnings = [r for r in caplog.records if "names no valid history" in r.getMessage()]

@@ -80,7 +80,7 @@ def test_the_history_setting_only_starts_the_robot_off(server, zenoh_endpoint) -
     config = _lockstep_config(zenoh_endpoint, history=8)  # the checkpoint wants 4
     with RobotClient(config) as client:
         deadline = time.monotonic() + 5.0
-        while client.transport.history.get() is None and time.monotonic() < deadline:
+        while client.transport.checkpoint_history.get() is None and time.monotonic() < deadline:
             time.sleep(0.01)
         summary = client.run(ticks=10)
         assert client.request_history == 4
