@@ -112,6 +112,7 @@ def test_lockstep_is_deterministic(scripted_policy, zenoh_connector) -> None:
 
 def test_requests_carry_the_history_contract(scripted_policy, zenoh_connector) -> None:
     policy = scripted_policy()
+    policy.history = 5  # the robot's setting and the checkpoint agree
     with RobotClient(robot_config(zenoh_connector, lockstep=True, history=5)) as client:
         summary = client.run(ticks=12)
     reqs = {r.tick: r for r in policy.requests}
