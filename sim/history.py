@@ -66,4 +66,5 @@ class ProprioHistory:
             raise ValueError(f"`k` must be in 1..{self.history}. Got {k}.")
         # Every slot holds token 0 until it is overwritten, so the newest k slots are padded right.
         order = (np.arange(self.history - k, self.history) + self._head) % self.history
-        return self._states[order].copy(), self._actions[order].copy(), self._goals[order].copy()
+        # Indexing with an array already copies: no second copy on the control loop's path.
+        return self._states[order], self._actions[order], self._goals[order]
