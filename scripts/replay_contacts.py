@@ -25,7 +25,9 @@ LEG_LETTERS = ("A", "B", "C", "D")  # FR, FL, RR, RL
 
 def swing_pattern(contacts: np.ndarray) -> str:
     """'A..D' for FR and RL off the ground."""
-    return "".join(name if not down else "." for name, down in zip(LEG_LETTERS, contacts))
+    return "".join(
+        name if not down else "." for name, down in zip(LEG_LETTERS, contacts, strict=True)
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
