@@ -138,8 +138,13 @@ def test_3d_view_and_plots_follow_a_walking_robot_and_a_swap(
     # the plots hold several seconds of samples and draw the contact strip
     assert _attr(page, plots, "samples") > 40
     assert page.eval_on_selector(plots, COUNT_DARK_PIXELS) > 500
-    gait = page.locator(".robot[data-robot=go1] .gait").inner_text()
-    assert gait in ("stand", "trot", "pace", "bound", "pronk"), gait
+    # the gait label is empty ("–") until the robot's 1-s contact window is full again, e.g. right
+    # after an episode restart, so wait for it rather than read one instant
+    gaits = ("stand", "trot", "pace", "bound", "pronk")
+    label = ".robot[data-robot=go1] .gait"
+    _wait_for(page, label, f"e => {list(gaits)}.includes(e.textContent)", 10)
+    gait = page.locator(label).inner_text()
+    assert gait in gaits, gait
 
     # activate the other checkpoint from the page: served, then seen by the robot, without reload
     page.fill("#token", TOKEN)
