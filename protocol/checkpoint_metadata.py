@@ -87,7 +87,7 @@ class CheckpointMetadata:
                 raise CheckpointMetadataError(
                     f"metadata `{key}` must be {want}. Got {getattr(self, key)!r:.20}."
                 )
-        self._int("history", 1, MAX_HISTORY)
+        check_history(self.history)
         self._int("horizon", 1, MAX_HISTORY)
         self._int("sampling_steps", 1, MAX_SAMPLING_STEPS)
         self._int("train_steps", 1, MAX_SAMPLING_STEPS)
@@ -96,7 +96,7 @@ class CheckpointMetadata:
             raise CheckpointMetadataError(
                 f"metadata `action_mode` must be {spaces.ACTION_MODE!r}. Got {self.action_mode!r:.40}."
             )
-        ranges = _goal_ranges(self.goal_ranges)
+        ranges = check_goal_ranges(self.goal_ranges)
         object.__setattr__(self, "goal_ranges", ranges)
         object.__setattr__(self, "default_goal", _default_goal(self.default_goal, ranges))
         object.__setattr__(self, "pd_gains", _pd_gains(self.pd_gains))
@@ -128,11 +128,7 @@ class CheckpointMetadata:
             )
 
     def _int(self, key: str, lo: int, hi: int) -> None:
-        value = getattr(self, key)
-        if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
-            raise CheckpointMetadataError(
-                f"metadata `{key}` must be an integer in [{lo}, {hi}]. Got {value!r:.40}."
-            )
+        _check_int(key, getattr(self, key), lo, hi)
 
     def _choice(self, key: str, choices: tuple[str, ...], *, optional: bool = False) -> None:
         value = getattr(self, key)
@@ -221,7 +217,21 @@ CHECKPOINT_METADATA_KEYS: tuple[str, ...] = tuple(
 )
 
 
-def _goal_ranges(ranges: Any) -> dict[str, tuple[float, float]]:
+def _check_int(key: str, value: Any, lo: int, hi: int) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
+        raise CheckpointMetadataError(
+            f"metadata `{key}` must be an integer in [{lo}, {hi}]. Got {value!r:.40}."
+        )
+    return value
+
+
+def check_history(value: Any) -> int:
+    """`history` (h) as the format allows it; also what a robot applies from a checkpoint's info."""
+    return _check_int("history", value, 1, MAX_HISTORY)
+
+
+def check_goal_ranges(ranges: Any) -> dict[str, tuple[float, float]]:
+    """`goal_ranges` as floats, within the protocol's sanity limits; also the robot's goal gate."""
     if not isinstance(ranges, Mapping) or set(ranges) != set(spaces.GOAL_FIELDS):
         raise CheckpointMetadataError(
             f"metadata `goal_ranges` must have exactly {list(spaces.GOAL_FIELDS)}. Got {ranges!r:.80}."

@@ -12,6 +12,7 @@ import logging
 import threading
 from dataclasses import dataclass
 
+from protocol.checkpoint_metadata import CheckpointMetadataError, check_history
 from protocol.codec import MAX_HISTORY
 
 logger = logging.getLogger(__name__)
@@ -20,9 +21,10 @@ logger = logging.getLogger(__name__)
 def parse_history(metadata: object) -> int | None:
     """`metadata["history"]` when it is an int in 1..MAX_HISTORY, else None."""
     raw = metadata.get("history") if isinstance(metadata, dict) else None
-    if not isinstance(raw, int) or isinstance(raw, bool) or not 1 <= raw <= MAX_HISTORY:
+    try:
+        return check_history(raw)
+    except CheckpointMetadataError:
         return None
-    return raw
 
 
 @dataclass(frozen=True)

@@ -19,9 +19,9 @@ import math
 import threading
 from dataclasses import replace
 
+from protocol.checkpoint_metadata import CheckpointMetadataError, check_goal_ranges
 from protocol.go1 import GOAL_SANITY_LIMITS
 from protocol.messages import Goal
-from protocol.spaces import GOAL_FIELDS
 
 logger = logging.getLogger(__name__)
 
@@ -29,21 +29,12 @@ Ranges = dict[str, tuple[float, float]]
 
 
 def parse_goal_ranges(metadata: object) -> Ranges | None:
-    """`metadata["goal_ranges"]` as floats, or None when it is missing or malformed."""
+    """`metadata["goal_ranges"]` as the checkpoint format checks it, or None when it is missing or bad."""
     raw = metadata.get("goal_ranges") if isinstance(metadata, dict) else None
-    if not isinstance(raw, dict) or set(raw) != set(GOAL_FIELDS):
+    try:
+        return check_goal_ranges(raw)
+    except CheckpointMetadataError:
         return None
-    ranges: Ranges = {}
-    for name in GOAL_FIELDS:
-        pair = raw[name]
-        if not isinstance(pair, list | tuple) or len(pair) != 2:
-            return None
-        lo, hi = pair
-        ok = all(isinstance(v, int | float) and not isinstance(v, bool) for v in (lo, hi))
-        if not ok or not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-            return None
-        ranges[name] = (float(lo), float(hi))
-    return ranges
 
 
 def out_of(goal: Goal, ranges: Ranges) -> list[str]:

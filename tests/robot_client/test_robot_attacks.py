@@ -63,6 +63,7 @@ def test_goal_ranges_are_parsed_strictly() -> None:
         {"goal_ranges": {**good["goal_ranges"], "vx": [1.0, 0.0]}},
         {"goal_ranges": {**good["goal_ranges"], "vx": ["0", 1]}},
         {"goal_ranges": {**good["goal_ranges"], "vx": [0, float("inf")]}},
+        {"goal_ranges": {**good["goal_ranges"], "vx": [0, 50.0]}},  # past the protocol's limits
     ):
         assert parse_goal_ranges(bad) is None, bad
 
