@@ -27,6 +27,11 @@ shipped file as it is (`checkpoint-file`) and every other variant on its archite
   compiled), only where the `iree` extra is importable;
 - product-int8w (lossy): `diffuseloco export --weights int8` (the per-step matrices as 8-bit
   MatMulNBits, `trainer.onnx_quantize`) through the same engine, a form the server also serves;
+- product-int8dyn (lossy, not served): the product graph with its per-step MatMuls dynamically
+  quantized (8-bit activations *and* weights: `DynamicQuantizeMatMul`, MLAS QGEMM, AMX where
+  present; `trainer.onnx_quantize.quantize_dynamic_int8`), per-tensor s8 weights;
+  `product-int8dyn[per-channel]`, `[reduce-range]`, `[u8-weights]`, `[qattention]` (self-attention
+  as `QAttention` too) change one setting each; `--variants product-int8dyn` runs all five;
 - other lossy variants (flagged): the product graph in fp16 and with 4-bit per-step weights, and
   OpenVINO f32/bf16 on the traced graph when `openvino` is importable.
 
@@ -70,6 +75,13 @@ FUSED_FORMS = {  # variant -> FusionOptions fields; the first is the product's f
     "fused[contrib/contrib/skip]": ("contrib", "contrib", "skip"),
     "fused[matmul/matmul/add]": ("matmul", "matmul", "add"),
     "fused[matmul/contrib/add]": ("matmul", "contrib", "add"),
+}
+INT8DYN_FORMS = {  # variant -> quantize_dynamic_int8 keywords; the first is the plain form
+    "product-int8dyn": {},
+    "product-int8dyn[per-channel]": {"per_channel": True},
+    "product-int8dyn[reduce-range]": {"reduce_range": True},
+    "product-int8dyn[u8-weights]": {"weight_type": "u8"},
+    "product-int8dyn[qattention]": {"attention": True},
 }
 
 
@@ -273,6 +285,7 @@ def onnx_variants(
         )
     if with_lossy:
         out += lossy_variants(onnx.load(str(product)), traced, wanted)
+        out += int8dyn_variants(product, workdir, wanted)
     if checkpoint is not None and checkpoint.is_file() and wanted("checkpoint-file"):
         on_disk = InferenceEngine.from_path(checkpoint, EngineConfig())
         form = on_disk.metadata.get("inference_graph", "traced")
@@ -302,6 +315,28 @@ def iree_variants(product: Path, workdir: Path, batches: tuple[int, ...]) -> lis
     engine = InferenceEngine.from_path(product, config)
     note = f"diffuseloco export → server.engine, {engine.providers[0]}"
     return [Variant("product-iree", lambda f: engine.infer(*(f[k] for k in f)), note=note)]
+
+
+def int8dyn_variants(product: Path, workdir: Path, wanted) -> list[Variant]:
+    """The product file with 8-bit activations and weights, one variant per setting, each
+    through the server's engine like the product."""
+    import onnx
+
+    from server.engine import EngineConfig, InferenceEngine
+    from trainer.onnx_quantize import quantize_dynamic_int8
+
+    out: list[Variant] = []
+    for i, (name, kwargs) in enumerate(INT8DYN_FORMS.items()):
+        if wanted(name):
+            note = "DynamicQuantizeMatMul per-step, " + (
+                ", ".join(f"{k}={v}" for k, v in kwargs.items()) or "per-tensor s8"
+            )
+            path = workdir / f"product_int8dyn_{i}.onnx"
+            onnx.save(quantize_dynamic_int8(onnx.load(str(product)), **kwargs), str(path))
+            engine = InferenceEngine.from_path(path, EngineConfig(providers=("cpu",)))
+            run = lambda f, engine=engine: engine.infer(*(f[k] for k in f))  # noqa: E731
+            out.append(Variant(name, run, lossy=True, note=note))
+    return out
 
 
 def lossy_variants(product_model, traced: Path, wanted) -> list[Variant]:

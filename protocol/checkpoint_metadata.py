@@ -25,7 +25,9 @@ from protocol.version import PROTOCOL_VERSION
 FORMAT_VERSION = 1
 SAMPLERS: tuple[str, ...] = ("ddpm", "ddim", "none")
 INFERENCE_GRAPHS: tuple[str, ...] = ("fused", "traced")
-WEIGHT_FORMS: tuple[str, ...] = ("fp32", "int8")
+# int8: 8-bit per-step weights (MatMulNBits); int8dyn: 8-bit activations and weights
+# (DynamicQuantizeLinear + MatMulInteger, per-channel s8 weights). Both lossy.
+WEIGHT_FORMS: tuple[str, ...] = ("fp32", "int8", "int8dyn")
 MAX_SAMPLING_STEPS = 10_000
 
 
@@ -66,7 +68,7 @@ class CheckpointMetadata:
     inference_graph: str | None = None  # one of INFERENCE_GRAPHS
     weights: str | None = None  # one of WEIGHT_FORMS
     fused_parity_max_abs: float | None = None  # max |fused graph - policy.sample|, raw units
-    weights_parity_max_abs: float | None = None  # the same for int8 weights
+    weights_parity_max_abs: float | None = None  # the same for int8 / int8dyn weights
     extra: Mapping[str, Any] = field(default_factory=dict)  # undeclared keys, kept verbatim
 
     def __post_init__(self) -> None:

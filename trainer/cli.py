@@ -157,10 +157,11 @@ class ExportSettings(Settings):
         "fused",
         description="fused: few fused ORT nodes per step; traced: torch.onnx.export of the loop",
     )
-    weights: Literal["fp32", "int8"] = Field(
+    weights: Literal["fp32", "int8", "int8dyn"] = Field(
         "fp32",
-        description="int8: 8-bit per-step weight matrices (fused graph; lossy, check it "
-        "closed-loop)",
+        description="int8: 8-bit per-step weight matrices; int8dyn: 8-bit activations and "
+        "weights (ORT dynamic quantization, AMX/VNNI QGEMM); both fused graph only, lossy, "
+        "check closed-loop",
     )
 
 

@@ -226,9 +226,11 @@ def export_policy(
 
     `graph`: "fused" (default; falls back to "traced" for a network it does not cover) or
     "traced". A fused graph that differs from `policy.sample` by more than FUSED_PARITY_ATOL
-    raises RuntimeError (nothing is written). `weights`: "fp32" (default) or "int8" (fused graph
-    only: the per-step matrices as 8-bit `MatMulNBits`, see `trainer.onnx_quantize`; lossy, so
-    its parity is recorded, and only a quantization off by more than INT8_PARITY_ATOL raises).
+    raises RuntimeError (nothing is written). `weights`: "fp32" (default), "int8" (fused graph
+    only: the per-step matrices as 8-bit `MatMulNBits`, see `trainer.onnx_quantize`) or
+    "int8dyn" (the same matrices dynamically quantized, 8-bit activations and per-channel
+    weights: `quantize_dynamic_int8`); both lossy, so their parity is recorded, and only a
+    quantization off by more than INT8_PARITY_ATOL raises.
     """
     import onnx
 
@@ -257,14 +259,17 @@ def export_policy(
                 f"fused graph differs from policy.sample by {diff:.2e} > {FUSED_PARITY_ATOL}"
             )
         graph_facts["fused_parity_max_abs"] = diff
-        if weights == "int8":
-            from trainer.onnx_quantize import quantize_weights
+        if weights in ("int8", "int8dyn"):
+            from trainer.onnx_quantize import quantize_dynamic_int8, quantize_weights
 
-            model = quantize_weights(model, bits=8)
+            if weights == "int8":
+                model = quantize_weights(model, bits=8)
+            else:
+                model = quantize_dynamic_int8(model, per_channel=True)
             diff = check_parity(model.SerializeToString(), policy, sampler, steps)
             if not diff <= INT8_PARITY_ATOL:
                 raise RuntimeError(
-                    f"int8 graph differs from policy.sample by {diff:.3f} > {INT8_PARITY_ATOL}"
+                    f"{weights} graph differs from policy.sample by {diff:.3f} > {INT8_PARITY_ATOL}"
                 )
             graph_facts["weights_parity_max_abs"] = diff
     else:

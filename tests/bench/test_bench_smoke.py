@@ -31,6 +31,7 @@ def _run(script: str, *args: str, timeout: float = 120) -> subprocess.CompletedP
 def test_inference_json_layout(tmp_path: Path) -> None:
     out = tmp_path / "inference.json"
     variants = "pytorch-eager,onnx-traced,fused[contrib/contrib/add],product,product-int8w"
+    variants += ",product-int8dyn[qattention]"
     proc = _run(
         "inference.py",
         *("--models", "tiny", "--calls", "20", "--warmup", "2", "--rounds", "1"),
@@ -50,7 +51,8 @@ def test_inference_json_layout(tmp_path: Path) -> None:
     assert rows["pytorch-eager"]["speedup_vs_eager"] == 1.0
     for exact in ("onnx-traced", "fused[contrib/contrib/add]", "product"):
         assert rows[exact]["max_abs_diff"] < 1e-4 and not rows[exact]["lossy"]
-    assert rows["product-int8w"]["lossy"]
+    assert rows["product-int8w"]["lossy"] and rows["product-int8dyn[qattention]"]["lossy"]
+    assert 0 < rows["product-int8dyn[qattention]"]["max_abs_diff"] < 0.1
     assert data["machine"]["cores"] >= 1 and "cpu" in data["machine"]
     assert data["roofline"]["tiny"]["flops_per_call"] > 0
     assert data["roofline"]["tiny"]["product_nodes"] > 100  # 10 unrolled steps

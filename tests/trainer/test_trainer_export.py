@@ -130,9 +130,43 @@ def test_int8_weights_quantize_only_the_per_step_matrices(tmp_path) -> None:
     assert 0 < np.abs(out - ref.numpy()).max() < 0.1  # lossy, but close
 
 
+def test_int8dyn_quantizes_activations_and_weights_of_the_per_step_matrices(tmp_path) -> None:
+    from trainer.onnx_quantize import ONCE_PER_CALL_WEIGHTS
+
+    path = export_random_checkpoint(tmp_path / "q.onnx", "tiny", seed=1, weights="int8dyn")
+    model = onnx.load(str(path))
+    ops = [n.op_type for n in model.graph.node]
+    assert "Gemm" not in ops and "MatMulNBits" not in ops
+    assert ops.count("MatMulInteger") == ops.count("DynamicQuantizeLinear") > 0
+    run_once = [n for n in model.graph.node if n.op_type == "MatMul" and len(n.input) == 2]
+    assert run_once and all(n.input[1].startswith(ONCE_PER_CALL_WEIGHTS) for n in run_once)
+    # Per-channel s8 weights: one scale per output column, zero points 0.
+    inits = {t.name: onnx.numpy_helper.to_array(t) for t in model.graph.initializer}
+    for node in (n for n in model.graph.node if n.op_type == "MatMulInteger"):
+        weight, zero = inits[node.input[1]], inits[node.input[3]]
+        assert weight.dtype == np.int8 and zero.shape == (weight.shape[1],) and not zero.any()
+    meta = read_metadata(path)
+    assert meta["weights"] == "int8dyn" and 0 < meta["weights_parity_max_abs"] < 0.25
+    # ONNX Runtime runs each per-step matrix as one fused DynamicQuantizeMatMul (MLAS QGEMM).
+    opts = ort.SessionOptions()
+    opts.optimized_model_filepath = str(tmp_path / "opt.onnx")
+    sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    fused = [n.op_type for n in onnx.load(str(tmp_path / "opt.onnx")).graph.node]
+    assert fused.count("DynamicQuantizeMatMul") == ops.count("MatMulInteger")
+    assert "MatMulInteger" not in fused
+    policy = random_policy("tiny", seed=1)
+    feed = _feed(3, 10)
+    (out,) = sess.run(None, feed)
+    with torch.no_grad():
+        ref = policy.sample(*(torch.from_numpy(feed[k]) for k in ONNX_INPUTS))
+    assert 0 < np.abs(out - ref.numpy()).max() < 0.1  # lossy, but close
+
+
 def test_int8_weights_need_the_fused_graph(tmp_path) -> None:
     with pytest.raises(ValueError, match="fused graph"):
         export_random_checkpoint(tmp_path / "q.onnx", "tiny", graph="traced", weights="int8")
+    with pytest.raises(ValueError, match="fused graph"):
+        export_random_checkpoint(tmp_path / "q.onnx", "tiny", graph="traced", weights="int8dyn")
     with pytest.raises(ValueError, match="weights"):
         export_random_checkpoint(tmp_path / "q.onnx", "tiny", weights="int4")
 
