@@ -27,9 +27,10 @@ shipped file as it is (`checkpoint-file`) and every other variant on its archite
   compiled), only where the `iree` extra is importable;
 - product-int8w (lossy): `diffuseloco export --weights int8` (the per-step matrices as 8-bit
   MatMulNBits, `trainer.onnx_quantize`) through the same engine, a form the server also serves;
-- product-int8dyn (lossy, not served): the product graph with its per-step MatMuls dynamically
-  quantized (8-bit activations *and* weights: `DynamicQuantizeMatMul`, MLAS QGEMM, AMX where
-  present; `trainer.onnx_quantize.quantize_dynamic_int8`), per-tensor s8 weights;
+- product-int8dyn (lossy): the product file with its per-step MatMuls dynamically quantized
+  (8-bit activations *and* weights: `DynamicQuantizeMatMul`, MLAS QGEMM, AMX where present;
+  `trainer.onnx_quantize.quantize_dynamic_int8`) through the same engine, per-tensor s8 weights
+  (`export --weights int8dyn` writes the `[per-channel]` form);
   `product-int8dyn[per-channel]`, `[reduce-range]`, `[u8-weights]`, `[qattention]` (self-attention
   as `QAttention` too) change one setting each; `--variants product-int8dyn` runs all five;
 - other lossy variants (flagged): the product graph in fp16 and with 4-bit per-step weights, and

@@ -35,6 +35,7 @@ STANDARD_OPS = frozenset(
         "CumSum",
         "Div",
         "Dropout",
+        "DynamicQuantizeLinear",  # with MatMulInteger: `export --weights int8dyn`
         "Einsum",
         "Elu",
         "Equal",
@@ -63,6 +64,7 @@ STANDARD_OPS = frozenset(
         "Log",
         "LogSoftmax",
         "MatMul",
+        "MatMulInteger",
         "Max",
         "Mean",
         "Min",

@@ -163,6 +163,16 @@ def test_shipped_kinds_of_graph_pass_the_static_checks(ckpt_dir: Path) -> None:
     assert {"MatMul", "ReduceMean", "Tanh"} <= ops
 
 
+@pytest.mark.parametrize("weights", ["fp32", "int8", "int8dyn"])
+def test_every_export_weight_form_passes_the_static_checks(tmp_path: Path, weights: str) -> None:
+    from trainer.export import export_random_checkpoint
+
+    path = export_random_checkpoint(tmp_path / f"{weights}.onnx", "tiny", weights=weights)
+    ops = check_model_bytes(path.read_bytes())
+    quantized = {"fp32": "Gemm", "int8": "MatMulNBits", "int8dyn": "MatMulInteger"}[weights]
+    assert quantized in ops
+
+
 def test_a_name_with_a_trailing_newline_is_not_a_name(ckpt_dir: Path) -> None:
     registry = CheckpointRegistry(ckpt_dir, FAST)
     data = (ckpt_dir / "b.onnx").read_bytes()
