@@ -2,7 +2,7 @@
 
 diffuseloco train --data data/smoke.zarr --config small --out runs/small --samples 200000
 diffuseloco export runs/small --out checkpoints/small.onnx [--sampler ddim --steps 5] [--graph traced]
-    [--weights int8]
+    [--weights int8|int8dyn]
 """
 
 from __future__ import annotations
