@@ -24,8 +24,11 @@ fi
 for name in ${NAMES:-go1_walk go1_multiskill}; do
   ckpt=checkpoints/$name.onnx
   if [[ $what == paper || $what == all ]]; then
-    $dl eval --policy checkpoint:$ckpt --suite paper --trials 10 --seed 0 \
-      --json results/eval/$name.json | tee results/eval/$name.md
+    for seed in ${SEEDS:-0 1 2}; do  # seed 0 -> NAME.json, seed S -> NAME_seedS.json
+      out=results/eval/$name$([[ $seed == 0 ]] || echo _seed$seed)
+      $dl eval --policy checkpoint:$ckpt --suite paper --trials 10 --seed $seed \
+        --json $out.json | tee $out.md
+    done
   fi
   if [[ $what == transitions || $what == all ]]; then
     $dl eval --policy checkpoint:$ckpt --suite transitions --trials 5 --seed 0 \
