@@ -9,8 +9,9 @@ Zenoh runs callbacks on its own threads; they only decode and hand the result to
 (`ServerTrust`); goals only in sequence and inside the active checkpoint's ranges (`GoalGate`).
 The robot asks the server for the active checkpoint's info (`<prefix>/policy/checkpoint`) whenever
 a trusted reply names a checkpoint it has no ranges for, or a `MODEL_MISMATCH` error says its
-requests carry the wrong history length; the info gives the goal ranges and the checkpoint's h
-(`CheckpointHistory`), which the loop then sends. Reconnection is Zenoh's: a peer or client
+requests carry the wrong history length (after an unusable answer, not again for
+INFO_MIN_INTERVAL_S); the info gives the goal ranges and the checkpoint's h (`CheckpointHistory`),
+which the loop then sends. Reconnection is Zenoh's: a peer or client
 session with `connect` endpoints keeps retrying them, so the loop never has to notice an outage
 (it just gets no replies and falls back). Only the first open of a client-mode session fails while
 no router is up; `open_with_retry` keeps trying until it succeeds or the caller gives up.
@@ -19,6 +20,7 @@ no router is up; `open_with_retry` keeps trying until it succeeds or the caller 
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections import deque
@@ -54,6 +56,10 @@ TRANSPORT_ERROR = TRANSPORT_CODE  # pseudo error code: the query failed below th
 UNTRUSTED = (
     "untrusted_server"  # pseudo error code: an answer from a server the robot does not trust
 )
+# After an info answer the robot cannot use (a bad h, bad ranges), no new info query for this long:
+# otherwise every 50 Hz MODEL_MISMATCH error of every robot would ask again. Each trigger recurs on
+# the next reply, so a skipped one is not lost; a usable answer (a normal swap) sets no backoff.
+INFO_MIN_INTERVAL_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -161,6 +167,7 @@ class ZenohTransport:
         self.untrusted_replies = 0
         self._ask_lock = threading.Lock()
         self._asking = False  # a checkpoint-info query is in flight
+        self._quiet_until = -math.inf  # no info query before this monotonic time (backoff)
         self.send_failures = 0
         self._owns_session = session is None
         self.session = session if session is not None else open_with_retry(config, stop)
@@ -231,10 +238,11 @@ class ZenohTransport:
 
     def _ask_checkpoint_info(self, expected: str | None = None) -> None:
         """Ask the server for the active checkpoint's info: goal ranges and h (non-blocking, one
-        query in flight). `expected`: the checkpoint id a trusted reply named; an answer for another
-        checkpoint is ignored (the next reply asks again)."""
+        query in flight; for INFO_MIN_INTERVAL_S after an unusable answer, none). `expected`: the
+        checkpoint id a trusted reply named; an answer for another checkpoint is ignored (the next
+        reply asks again)."""
         with self._ask_lock:
-            if self._asking:
+            if self._asking or time.monotonic() < self._quiet_until:
                 return
             self._asking = True
         zenoh = self._zenoh
@@ -261,16 +269,25 @@ class ZenohTransport:
             info = decode(reply.ok.payload.to_bytes(), expect=CheckpointInfo)
         except ProtocolError as exc:
             logger.warning("bad checkpoint info: %s", exc)
+            self._back_off()
             return
         if expected is not None and info.checkpoint_id != expected:
             logger.warning("checkpoint info for %s, expected %s", info.checkpoint_id, expected)
             return
         self.checkpoint_history.offer(info.checkpoint_id, info.metadata)
+        active = self.checkpoint_history.get()
+        if active is None or active.checkpoint_id != info.checkpoint_id:
+            self._back_off()  # its h is unusable: asking again at once would get the same answer
         ranges = parse_goal_ranges(info.metadata)
         if ranges is None:
             logger.warning("checkpoint info for %s has no valid goal ranges", info.checkpoint_id)
+            self._back_off()
             return
         self.goals.set_ranges(info.checkpoint_id, ranges)
+
+    def _back_off(self) -> None:
+        with self._ask_lock:
+            self._quiet_until = time.monotonic() + INFO_MIN_INTERVAL_S
 
     # ----------------------------------------------------------------- publications
     def publish_state(self, message: RobotState) -> None:

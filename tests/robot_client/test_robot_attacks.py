@@ -22,7 +22,7 @@ from robot_client.checkpoint_history import parse_history
 from robot_client.config import RobotClientConfig
 from robot_client.goal_gate import GoalGate, parse_goal_ranges
 from robot_client.loop import RobotClient
-from robot_client.transport import UNTRUSTED, ZenohTransport
+from robot_client.transport import INFO_MIN_INTERVAL_S, UNTRUSTED, ZenohTransport
 from tests.support.scripted_policy import ScriptedPolicy
 from tests.support.waiting import wait_until
 
@@ -90,6 +90,25 @@ def test_a_bad_history_in_checkpoint_info_is_ignored_with_a_warning(
     assert not summary.errors and summary.accepted >= 9
     warnings = [r for r in caplog.records if "names no valid history" in r.getMessage()]
     assert len(warnings) == 1 and "65" in warnings[0].getMessage()
+
+
+def test_checkpoint_info_queries_are_rate_limited_when_its_h_is_unusable(
+    scripted_policy, zenoh_connector
+) -> None:
+    # Every request draws MODEL_MISMATCH and the info names an h no request can carry: each error
+    # would ask for the info again, 50 times a second per robot, without the rate limit.
+    policy: ScriptedPolicy = scripted_policy(script=lambda _req: "model_mismatch")
+    policy.history = 65
+    config = RobotClientConfig(zenoh=zenoh_connector, lockstep=True, history=8, startup_wait=5.0)
+    with RobotClient(config) as client:
+        assert wait_until(lambda: policy.info_queries >= 1), "no info query arrived"
+        started = time.monotonic()
+        summary = client.run(ticks=40)
+        elapsed = time.monotonic() - started
+    assert sum(summary.errors.values()) >= 30, summary.errors  # the errors that trigger re-asking
+    assert INFO_MIN_INTERVAL_S >= 0.25  # a limit that lets through 4 queries/s at most
+    allowed = 2 + int(elapsed / INFO_MIN_INTERVAL_S)
+    assert policy.info_queries <= allowed, (policy.info_queries, elapsed)
 
 
 def test_forged_goals_on_the_network_are_ignored(scripted_policy, zenoh_connector) -> None:

@@ -72,6 +72,7 @@ class ScriptedPolicy:
         keys = KeySpace(prefix)
         self.goal_ranges = dict(GOAL_RANGES)
         self.history: object = DEFAULT_HISTORY  # the h its checkpoint info names
+        self.info_queries = 0  # checkpoint-info queries answered
         # What a real server also does: hold a server liveliness token (robots trust only such
         # ids) and answer the checkpoint query (robots check goals against its ranges).
         self._token = self.session.liveliness().declare_token(keys.server_alive("scripted"))
@@ -79,6 +80,8 @@ class ScriptedPolicy:
         self._queryable = self.session.declare_queryable(keys.infer_all(), self._on_query)
 
     def _on_info(self, query) -> None:
+        with self._lock:
+            self.info_queries += 1
         metadata = {"goal_ranges": self.goal_ranges, "history": self.history}
         info = CheckpointInfo("scripted.onnx", "scripted", 0, metadata, active=True)
         query.reply(query.key_expr, encode(info))
@@ -106,10 +109,9 @@ class ScriptedPolicy:
             self.actions_sent[req.tick] = str(action)
         if action == "drop":
             return
-        if action == "error":
-            err = ErrorReply(
-                code=ErrorCode.OVERLOADED.value, message="scripted", server_id="scripted"
-            )
+        if action in ("error", "model_mismatch"):
+            code = ErrorCode.OVERLOADED if action == "error" else ErrorCode.MODEL_MISMATCH
+            err = ErrorReply(code=code.value, message="scripted", server_id="scripted")
             query.reply_err(encode(err))
         elif action == "duplicate":
             self._reply(query, req)
