@@ -122,12 +122,17 @@ def test_int8_weights_quantize_only_the_per_step_matrices(tmp_path) -> None:
     meta = read_metadata(path)
     assert meta["weights"] == "int8" and 0 < meta["weights_parity_max_abs"] < 0.25
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    _assert_lossy_but_close(sess)
+
+
+def _assert_lossy_but_close(sess) -> None:
+    """The 8-bit graph's plan differs from the fp32 policy's on the same inputs, but by < 0.1."""
     policy = random_policy("tiny", seed=1)
     feed = _feed(3, 10)
     (out,) = sess.run(None, feed)
     with torch.no_grad():
         ref = policy.sample(*(torch.from_numpy(feed[k]) for k in ONNX_INPUTS))
-    assert 0 < np.abs(out - ref.numpy()).max() < 0.1  # lossy, but close
+    assert 0 < np.abs(out - ref.numpy()).max() < 0.1
 
 
 def test_int8dyn_quantizes_activations_and_weights_of_the_per_step_matrices(tmp_path) -> None:
@@ -154,12 +159,7 @@ def test_int8dyn_quantizes_activations_and_weights_of_the_per_step_matrices(tmp_
     fused = [n.op_type for n in onnx.load(str(tmp_path / "opt.onnx")).graph.node]
     assert fused.count("DynamicQuantizeMatMul") == ops.count("MatMulInteger")
     assert "MatMulInteger" not in fused
-    policy = random_policy("tiny", seed=1)
-    feed = _feed(3, 10)
-    (out,) = sess.run(None, feed)
-    with torch.no_grad():
-        ref = policy.sample(*(torch.from_numpy(feed[k]) for k in ONNX_INPUTS))
-    assert 0 < np.abs(out - ref.numpy()).max() < 0.1  # lossy, but close
+    _assert_lossy_but_close(sess)
 
 
 def test_int8_weights_need_the_fused_graph(tmp_path) -> None:
