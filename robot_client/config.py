@@ -46,6 +46,8 @@ class RobotClientConfig:
     control_dt: float = CONTROL_DT
     # Server ids whose replies count; empty: any server holding a liveliness token.
     trusted_servers: tuple[str, ...] = ()
+    # rad/s per rad: the heading hold between the goal and the policy (sim.heading_hold); 0 = off.
+    heading_gain: float = 0.0
 
     def __post_init__(self) -> None:
         validate_id(self.robot_id)
@@ -63,6 +65,8 @@ class RobotClientConfig:
             raise ValueError(
                 f"`default_goal` must be {GOAL_DIM} finite numbers. Got {self.default_goal}."
             )
+        if not (math.isfinite(self.heading_gain) and 0.0 <= self.heading_gain <= 5.0):
+            raise ValueError(f"`heading_gain` must be in [0, 5]. Got {self.heading_gain}.")
         if self.episode_ticks is not None and self.episode_ticks < 1:
             raise ValueError(f"`episode_ticks` must be >= 1 or None. Got {self.episode_ticks}.")
         if not 1 <= self.video_fps <= round(1.0 / self.control_dt):
@@ -115,6 +119,11 @@ class RobotSettings(ZenohSettings):
         "a liveliness token",
     )
     episode_ticks: int = Field(0, ge=0, description="reset every N ticks (0: on falls only)")
+    heading_gain: float = Field(
+        _DEFAULT.heading_gain,
+        description="rad/s per rad: hold the heading the goal's yaw rate asks for (integrated gyro, "
+        "sim.heading_hold), e.g. 1; 0 leaves the goal as set",
+    )
     json_out: str = Field(
         "", description="write the run summary JSON here", json_schema_extra={"flag": "--json"}
     )
@@ -144,6 +153,7 @@ class RobotSettings(ZenohSettings):
             video_path=self.video or None,
             rerun=self.rerun,
             trusted_servers=tuple(t for t in self.trusted_servers.split(",") if t.strip()),
+            heading_gain=self.heading_gain,
         )
 
 

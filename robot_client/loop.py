@@ -4,7 +4,8 @@ At each tick t of an episode:
 
     1. the clock lets tick t begin (real time: wall clock; lockstep: at once); s_t is now measured
     2. token t = (s_t, a_{t-1}, g_t) enters the history and the request for tick t+1 goes out, so the
-       server has one whole period to answer while the robot executes a_t
+       server has one whole period to answer while the robot executes a_t (with the heading hold on,
+       g_t's yaw rate carries its correction: sim.heading_hold)
     3. (lockstep only) wait for the answer to the request for tick t, sent one tick earlier
     4. answers received so far enter the plan buffer (matched by seq and tick; stale, duplicate and
        mismatched ones are dropped and counted)
@@ -65,6 +66,7 @@ class RobotClient:
         """`env`, `transport` and `clock` default to the simulator, Zenoh and the config's clock;
         `stop` aborts a client-mode session that is still waiting for its router."""
         from sim.env import EnvConfig, Go1Env
+        from sim.heading_hold import HeadingHold, HeadingHoldConfig
         from sim.history import ProprioHistory
 
         self.config = config
@@ -92,6 +94,7 @@ class RobotClient:
         self.history = ProprioHistory(MAX_HISTORY, self.stand_action)
         self.request_history = config.history  # h sent: the setting until the server names one
         self.gait = GaitMonitor()
+        self.heading = HeadingHold(HeadingHoldConfig(gain=config.heading_gain), config.control_dt)
         self.buffer = PlanBuffer()
         self.episode = -1
         self.seq = 0
@@ -183,11 +186,13 @@ class RobotClient:
         goal = self._goal()
         if t == 0:
             self.history.reset()  # token 0 = (s_0, a_{-1} = stand, g_0) pads the whole history
-        self.history.push(obs.state, self._prev_action if t > 0 else None, goal)
+        self.history.push(obs.state, self._prev_action if t > 0 else None, self._policy_goal(goal))
         self._send_request(t + 1, index + 1)
         self.clock.wait_for_reply(self.transport.inbox, self._request_for_tick.get(t))
         self._absorb(self.transport.inbox.drain(), t)
         decision = self.modes.decide(self.buffer.lookup(t), obs.state[_Q], obs.state[_QD])
+        if decision.mode is RobotMode.SAFE:
+            self.heading.reset()  # a robot standing in SAFE owes no heading when plans resume
         miss = t > 0 and decision.mode is not RobotMode.POLICY
         self.deadline_misses += miss
         summary.deadline_misses += miss
@@ -242,6 +247,7 @@ class RobotClient:
         self._episode_first_seq = self.seq + 1
         self.modes.reset(self._obs.state[_Q])
         self.gait.reset()
+        self.heading.reset()
         self._episode_start_xy = self._base_xy()
         if self._summary is not None:
             self._summary.episodes += 1
@@ -260,6 +266,13 @@ class RobotClient:
         if goal is None:
             return np.asarray(self.config.default_goal, dtype=np.float32)
         return goal.as_array()
+
+    def _policy_goal(self, goal: np.ndarray) -> np.ndarray:
+        """The goal the policy is asked for: the goal in force, its yaw rate corrected by the
+        heading hold and kept inside the active checkpoint's yaw-rate range once that is known."""
+        ranges = self.transport.goals.ranges
+        self.heading.yaw_rate_range = None if ranges is None else ranges.get("yaw_rate")
+        return self.heading.policy_goal(self._obs.state, goal).astype(np.float32)
 
     # ----------------------------------------------------------------- requests and replies
     def _send_request(self, tick: int, index: int) -> None:

@@ -26,6 +26,7 @@ class EnginePolicy:
         self.history = engine.history
         self.horizon = engine.horizon
         self.checkpoint_id = engine.checkpoint_id
+        self.goal_ranges = engine.goal_ranges  # name -> (lo, hi) the checkpoint was trained on
         self._noise = NoiseSource(seed)
         self._robot_id = robot_id
         self._seq = 0

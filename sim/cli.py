@@ -105,6 +105,13 @@ class EvalSettings(Settings):
         description="evaluate on another Go1 MJCF (same joint, actuator, site and geom names), "
         "with its own joint damping, armature, friction loss and contact softness (not randomized)",
     )
+    heading_gain: float = Field(
+        0.0,
+        ge=0.0,
+        le=5.0,
+        description="rad/s per rad: the robot's heading hold between the goal and a checkpoint "
+        "(sim.heading_hold); 0 leaves it off",
+    )
 
 
 class ModesSettings(Settings):

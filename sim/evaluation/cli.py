@@ -52,17 +52,20 @@ def evaluate(
     video: str = "",
     model: str = "",
     rerun: str = "",
+    heading_gain: float = 0.0,
 ) -> list[dict]:
     """Run `trials` trials per goal; returns one result dict per goal (see the JSON layout).
     `model`: another Go1 MJCF (same joint, actuator, site and geom names) to evaluate on.
-    `rerun`: log every trial (entity `{goal name}/trial_{k}`) to this .rrd file or viewer."""
+    `rerun`: log every trial (entity `{goal name}/trial_{k}`) to this .rrd file or viewer.
+    `heading_gain`: the robot's heading hold (sim.heading_hold) at this gain; 0 leaves it off."""
     from sim.evaluation import metrics
     from sim.evaluation.policies import resolve_policy
-    from sim.evaluation.rollout import rollout
+    from sim.evaluation.rollout import heading_hold_for, rollout
     from sim.evaluation.suites import trial_dynamics
 
     env = make_env(model)
     policy = resolve_policy(policy_spec) if isinstance(policy_spec, str) else policy_spec
+    hold = heading_hold_for(policy, heading_gain, env.config.control_dt)
     rerun_log = None
     if rerun:
         from sim.rerun_log import RerunLog
@@ -96,6 +99,7 @@ def evaluate(
                 seed=seed * 1000 + gi * 100 + k,
                 max_time=duration,
                 on_step=_all_of(hooks),
+                heading_hold=hold,
             )
             if recorder is not None:
                 logger.info("video written to %s", recorder.save(video))
@@ -248,6 +252,7 @@ def run_eval(args: EvalSettings) -> int:
                 video=args.video,
                 model=args.model,
                 rerun=args.rerun,
+                heading_gain=args.heading_gain,
             )
             served_info = _served_info(policy) if via == "zenoh" else None
     except VideoUnavailable as exc:
@@ -271,6 +276,7 @@ def _write_json(
         "suite": "custom" if args.goal else args.suite,
         "seed": args.seed,
         "model": args.model or None,
+        "heading_gain": args.heading_gain,
         "results": results,
     }
     if served_info:
@@ -290,6 +296,7 @@ def _run_schedules(args: EvalSettings, schedules, served, via: str) -> int:
             plots=args.plots,
             env=make_env(args.model),
             description_values=bool(args.model),
+            heading_gain=args.heading_gain,
         )
     print(markdown_table(args.policy, results))
     _write_json(args, via, results)

@@ -17,6 +17,7 @@ import numpy as np
 from sim.env import Go1Env, Observation
 from sim.evaluation.policies import Policy, is_expert
 from sim.evaluation.suites import GoalSchedule
+from sim.heading_hold import HeadingHold, HeadingHoldConfig
 from sim.history import ProprioHistory
 from sim.randomization import Dynamics
 
@@ -44,6 +45,20 @@ class Trial:
         return float(self.time[-1]) if len(self.time) else 0.0
 
 
+def heading_hold_for(policy: Policy, gain: float, control_dt: float) -> HeadingHold | None:
+    """The robot's heading hold at `gain` for `policy` (None when `gain` is 0 or the policy is an
+    expert), bounded by the checkpoint's yaw-rate range where the policy names its goal ranges."""
+    if gain == 0.0 or is_expert(policy):
+        return None
+    ranges = getattr(policy, "goal_ranges", None) or {}
+    yaw_range = ranges.get("yaw_rate")
+    return HeadingHold(
+        HeadingHoldConfig(gain=gain),
+        control_dt,
+        yaw_rate_range=None if yaw_range is None else (float(yaw_range[0]), float(yaw_range[1])),
+    )
+
+
 def rollout(
     env: Go1Env,
     policy: Policy,
@@ -53,9 +68,12 @@ def rollout(
     max_time: float = 20.0,
     max_distance: float = 4.0,
     on_step: Callable[[Go1Env, Observation], None] | None = None,
+    heading_hold: HeadingHold | None = None,
 ) -> Trial:
     """One trial: until `max_distance` m of travel, `max_time` s, or a fall. A `GoalSchedule`
-    runs its whole duration (no distance limit) with the goal of each tick's time."""
+    runs its whole duration (no distance limit) with the goal of each tick's time.
+    `heading_hold`: the robot's outer yaw loop between the goal and a sequence policy (the trial
+    records and scores the goal as set); experts steer on their own heading."""
     schedule = goal if isinstance(goal, GoalSchedule) else None
     if schedule is not None:
         max_time, max_distance = schedule.duration, float("inf")
@@ -67,6 +85,8 @@ def rollout(
         policy.reset(env.truth())
     else:
         policy.reset()
+        if heading_hold is not None:
+            heading_hold.reset()
         history = ProprioHistory(policy.history)
         pending: np.ndarray | None = None  # plan requested at the previous tick
     prev_action: np.ndarray | None = None
@@ -82,7 +102,8 @@ def rollout(
         if expert:
             action = policy.act(env.truth(), goal)
         else:
-            history.push(obs.state, prev_action, goal)
+            asked = goal if heading_hold is None else heading_hold.policy_goal(obs.state, goal)
+            history.push(obs.state, prev_action, asked)
             states, actions, goals = history.arrays()
             if pending is None:  # tick 0: bootstrap a_0 from the padded history
                 pending = np.asarray(policy(states, actions, goals))

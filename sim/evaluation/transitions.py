@@ -94,16 +94,19 @@ def evaluate_schedules(
     plots: str = "",
     env=None,
     description_values: bool = False,
+    heading_gain: float = 0.0,
 ) -> list[dict]:
     """Run `trials` randomized trials of each schedule; one result dict per schedule.
-    `description_values`: keep the MJCF's own joint and contact values (another description)."""
+    `description_values`: keep the MJCF's own joint and contact values (another description).
+    `heading_gain`: the robot's heading hold (sim.heading_hold) at this gain; 0 leaves it off."""
     from sim.env import EnvConfig, Go1Env
     from sim.evaluation.policies import resolve_policy
-    from sim.evaluation.rollout import rollout
+    from sim.evaluation.rollout import heading_hold_for, rollout
     from sim.evaluation.suites import trial_dynamics
 
     env = env or Go1Env(EnvConfig())
     policy = resolve_policy(policy) if isinstance(policy, str) else policy
+    hold = heading_hold_for(policy, heading_gain, env.config.control_dt)
     results = []
     for si, schedule in enumerate(schedules):
         per_trial = []
@@ -111,7 +114,14 @@ def evaluate_schedules(
             dyn = trial_dynamics(seed, 100 + si, k)
             if description_values:
                 dyn = dyn.with_description_values()
-            trial = rollout(env, policy, schedule, dyn, seed=seed * 1000 + 500 + si * 100 + k)
+            trial = rollout(
+                env,
+                policy,
+                schedule,
+                dyn,
+                seed=seed * 1000 + 500 + si * 100 + k,
+                heading_hold=hold,
+            )
             segments = segment_metrics(trial, schedule)
             per_trial.append(
                 {

@@ -8,7 +8,7 @@ import pytest
 from sim.env import STAND_ACTION, Go1Env
 from sim.evaluation.cli import evaluate, markdown_table
 from sim.evaluation.policies import register_policy_resolver, resolve_policy
-from sim.evaluation.rollout import rollout
+from sim.evaluation.rollout import heading_hold_for, rollout
 from sim.evaluation.suites import SUITES, trial_dynamics
 from sim.randomization import Dynamics
 
@@ -21,13 +21,16 @@ class RecordingPolicy:
 
     def __init__(self) -> None:
         self.calls: list[tuple[np.ndarray, np.ndarray]] = []
+        self.goals: list[np.ndarray] = []
 
     def reset(self) -> None:
         self.calls.clear()
+        self.goals.clear()
 
     def __call__(self, states, prev_actions, goals):
         assert states.shape == (4, 30) and prev_actions.shape == (4, 12) and goals.shape == (4, 3)
         self.calls.append((states.copy(), prev_actions.copy()))
+        self.goals.append(goals[-1].copy())
         k = len(self.calls) - 1
         return np.tile(STAND_ACTION + 1e-3 * k, (self.horizon, 1))
 
@@ -45,6 +48,29 @@ def test_sequence_policy_timing() -> None:
     for t in range(1, 10):
         newest_prev_action = policy.calls[t + 1][1][-1]
         np.testing.assert_allclose(newest_prev_action, STAND_ACTION + 1e-3 * (t - 1), atol=1e-6)
+
+
+def test_heading_hold_changes_the_goal_asked_and_not_the_goal_scored() -> None:
+    env = Go1Env()
+    policy = RecordingPolicy()  # stands: the heading owed to a left turn grows every tick
+    goal = np.array([0.2, 0.3, 0.27])
+    hold = heading_hold_for(policy, 1.0, env.config.control_dt)
+    trial = rollout(env, policy, goal, Dynamics(), seed=0, max_time=0.6, heading_hold=hold)
+    np.testing.assert_array_equal(trial.goal, np.tile(goal, (len(trial.time), 1)))
+    asked = np.array([g[1] for g in policy.goals])
+    assert np.all(np.diff(asked) >= 0) and asked[0] > 0.3
+    assert asked[-1] == pytest.approx(0.3 + 0.15)  # 0.6 s x 0.3 rad/s owed, past the bound
+    np.testing.assert_allclose(
+        np.array(policy.goals)[:, [0, 2]], np.tile(goal[[0, 2]], (31, 1)), rtol=1e-6
+    )
+    # A second trial starts with nothing owed.
+    rollout(env, policy, goal, Dynamics(), seed=0, max_time=0.1, heading_hold=hold)
+    assert policy.goals[0][1] == pytest.approx(0.3 + 0.02 * 0.3, abs=0.01)
+    # Off at gain 0 and for experts (they steer on their own heading); bounded by goal ranges.
+    assert heading_hold_for(policy, 0.0, 0.02) is None
+    assert heading_hold_for(resolve_policy("expert:trot"), 1.0, 0.02) is None
+    policy.goal_ranges = {"vx": (0.0, 0.8), "yaw_rate": (-0.32, 0.32), "height": (0.25, 0.3)}
+    assert heading_hold_for(policy, 1.0, 0.02).yaw_rate_range == (-0.32, 0.32)
 
 
 def test_policy_resolution() -> None:
