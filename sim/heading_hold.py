@@ -6,8 +6,14 @@ bias (on soft ground the shipped policies turn at ~0.38 rad/s for 0.3 asked) is 
 the heading error that the experts correct is the integral of that bias. The robot can measure
 it: the world-frame yaw rate is the gyro projected on the up direction, which projected gravity
 gives, and its integral against the goal's yaw rate is the heading error. The hold adds
-`gain` × that error to the yaw-rate goal the policy is conditioned on (the "heading command" of
-legged_gym-style velocity policies), which drives the mean yaw rate to the goal's.
+`gain` × (that error beyond a dead band) to the yaw-rate goal the policy is conditioned on (the
+"heading command" of legged_gym-style velocity policies), which drives the mean yaw rate to the
+goal's: at a steady state the error is constant, so the yaw rate's mean is the goal's.
+
+The dead band keeps the goal still within a stride: the trunk's yaw rate swings by ±0.4 rad/s in a
+pace, so the heading error swings by a few hundredths of a radian each stride, and a goal that
+follows it jitters from tick to tick, which the data never showed (with no dead band, go1_walk fell
+in 3 of 30 forward_0.7 trials, in the first 1.5 s).
 
 The goal a user sets stays the goal that is recorded and scored; only the policy's input changes.
 A stop goal resets the hold (a standing robot must not be asked to turn back).
@@ -30,12 +36,13 @@ _GYRO = slice(27, 30)
 class HeadingHoldConfig:
     """Gains of the hold. `gain` 0 turns it off (the policy gets the goal as set)."""
 
-    gain: float = 1.0  # rad/s of yaw-rate goal per rad of heading error
+    gain: float = 1.0  # rad/s of yaw-rate goal per rad of heading error beyond the dead band
+    dead_band: float = 0.1  # rad of heading error that changes nothing
     max_error: float = 0.5  # rad; beyond it the heading reference follows the robot (no wind-up)
     max_correction: float = 0.15  # rad/s, largest change to the yaw-rate goal
 
     def __post_init__(self) -> None:
-        for name in ("gain", "max_error", "max_correction"):
+        for name in ("gain", "dead_band", "max_error", "max_correction"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f"`{name}` must be finite and >= 0. Got {value}.")
@@ -82,7 +89,8 @@ class HeadingHold:
             return goal.copy()
         self.error += (float(goal[1]) - world_yaw_rate(state)) * self.control_dt
         self.error = float(np.clip(self.error, -cfg.max_error, cfg.max_error))
-        correction = float(np.clip(cfg.gain * self.error, -cfg.max_correction, cfg.max_correction))
+        beyond = np.sign(self.error) * max(abs(self.error) - cfg.dead_band, 0.0)
+        correction = float(np.clip(cfg.gain * beyond, -cfg.max_correction, cfg.max_correction))
         out = goal.copy()
         out[1] = goal[1] + correction
         if self.yaw_rate_range is not None:

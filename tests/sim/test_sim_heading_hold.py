@@ -77,8 +77,18 @@ def test_the_corrected_goal_stays_inside_the_checkpoint_range_and_gain_zero_is_o
         np.testing.assert_array_equal(off.policy_goal(state(), goal), goal)
 
 
-@pytest.mark.parametrize("field", ["gain", "max_error", "max_correction"])
+@pytest.mark.parametrize("field", ["gain", "dead_band", "max_error", "max_correction"])
 def test_bad_settings_are_refused(field: str) -> None:
     for bad in (-0.1, float("nan"), float("inf")):
         with pytest.raises(ValueError, match=field):
             HeadingHoldConfig(**{field: bad})
+
+
+def test_the_goal_stays_still_through_a_strides_yaw_swing() -> None:
+    """±0.4 rad/s at 2 Hz around the goal swings the heading by ±0.03 rad: inside the dead band."""
+    hold = HeadingHold(HeadingHoldConfig(gain=1.0, dead_band=0.1), DT)
+    goal = np.array([0.7, 0.0, 0.27])
+    for i in range(500):
+        yaw = 0.4 * np.sin(2 * np.pi * 2.0 * i * DT)
+        np.testing.assert_array_equal(hold.policy_goal(state(gyro=(0, 0, yaw)), goal), goal)
+    assert 0.0 < abs(hold.error) < 0.1
