@@ -10,10 +10,15 @@ gives, and its integral against the goal's yaw rate is the heading error. The ho
 "heading command" of legged_gym-style velocity policies), which drives the mean yaw rate to the
 goal's: at a steady state the error is constant, so the yaw rate's mean is the goal's.
 
-The dead band keeps the goal still within a stride: the trunk's yaw rate swings by ±0.4 rad/s in a
-pace, so the heading error swings by a few hundredths of a radian each stride, and a goal that
-follows it jitters from tick to tick, which the data never showed (with no dead band, go1_walk fell
-in 3 of 30 forward_0.7 trials, in the first 1.5 s).
+The hold is a slow loop for a steady bias; disturbances are the policy's to ride out:
+- a dead band keeps the goal still within a stride: the trunk's yaw rate swings by ±0.4 rad/s in a
+  pace, so the heading error swings by a few hundredths of a radian each stride, and a goal that
+  follows it jitters from tick to tick, which the data never showed (with no dead band, go1_walk
+  fell in 3 of 30 forward_0.7 trials, in the first 1.5 s);
+- it starts integrating only `settle_time` after a reset (an episode's start, a stop), once the gait
+  is under way, and its correction changes at most `max_correction_rate`: a start-up stumble that
+  yaws the trunk 0.2 rad in 0.2 s otherwise had the policy asked to turn mid-recovery, and it fell
+  (1 of 50 forward_0.7 trials with the dead band alone).
 
 The goal a user sets stays the goal that is recorded and scored; only the policy's input changes.
 A stop goal resets the hold (a standing robot must not be asked to turn back).
@@ -40,9 +45,18 @@ class HeadingHoldConfig:
     dead_band: float = 0.1  # rad of heading error that changes nothing
     max_error: float = 0.5  # rad; beyond it the heading reference follows the robot (no wind-up)
     max_correction: float = 0.15  # rad/s, largest change to the yaw-rate goal
+    max_correction_rate: float = 0.1  # rad/s per s, fastest change of that correction
+    settle_time: float = 2.0  # s after a reset before the hold integrates
 
     def __post_init__(self) -> None:
-        for name in ("gain", "dead_band", "max_error", "max_correction"):
+        for name in (
+            "gain",
+            "dead_band",
+            "max_error",
+            "max_correction",
+            "max_correction_rate",
+            "settle_time",
+        ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f"`{name}` must be finite and >= 0. Got {value}.")
@@ -75,9 +89,13 @@ class HeadingHold:
         # The checkpoint's yaw-rate range: the corrected goal never leaves what it was trained on.
         self.yaw_rate_range = yaw_rate_range
         self.error = 0.0  # rad, heading the robot still owes the goal (+ = turn more to the left)
+        self.correction = 0.0  # rad/s added to the goal's yaw rate
+        self._since_reset = 0.0  # s
 
     def reset(self) -> None:
         self.error = 0.0
+        self.correction = 0.0
+        self._since_reset = 0.0
 
     def policy_goal(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """The goal to condition the policy on at this tick, given its state and the user's goal.
@@ -87,12 +105,17 @@ class HeadingHold:
         if cfg.gain == 0.0 or bool(is_stop_goal(goal)):
             self.reset()
             return goal.copy()
+        self._since_reset += self.control_dt
+        if self._since_reset <= cfg.settle_time:
+            return goal.copy()
         self.error += (float(goal[1]) - world_yaw_rate(state)) * self.control_dt
         self.error = float(np.clip(self.error, -cfg.max_error, cfg.max_error))
         beyond = np.sign(self.error) * max(abs(self.error) - cfg.dead_band, 0.0)
-        correction = float(np.clip(cfg.gain * beyond, -cfg.max_correction, cfg.max_correction))
+        target = float(np.clip(cfg.gain * beyond, -cfg.max_correction, cfg.max_correction))
+        step = cfg.max_correction_rate * self.control_dt
+        self.correction += float(np.clip(target - self.correction, -step, step))
         out = goal.copy()
-        out[1] = goal[1] + correction
+        out[1] = goal[1] + self.correction
         if self.yaw_rate_range is not None:
             out[1] = float(np.clip(out[1], *self.yaw_rate_range))
         return out

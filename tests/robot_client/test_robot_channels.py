@@ -7,6 +7,7 @@ import time
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from protocol.codec import decode, encode
 from protocol.keys import KeySpace
@@ -43,41 +44,31 @@ def test_goals_enter_the_history_and_default_to_standing(scripted_policy, zenoh_
     np.testing.assert_allclose(last.goals[-1], [0.4, -0.2, 0.28], rtol=1e-6)
 
 
-def test_heading_hold_corrects_the_yaw_rate_asked_not_the_goal_in_force(
+def test_heading_hold_corrects_the_yaw_rate_asked_and_owes_nothing_after_safe(
     scripted_policy, zenoh_connector
 ) -> None:
     """The scripted plans do not turn the robot, so with the hold on the heading owed to a turn
-    goal grows and the requests ask for more yaw rate, while records keep the goal as set."""
-    policy = scripted_policy()
-    asked: dict[float, list[float]] = {}
+    goal grows and the requests ask for more yaw rate, while records keep the goal as set. Replies
+    then stop for 20 ticks (the robot stands in SAFE); after that the requests ask for the goal's
+    yaw rate again, not for the heading lost while standing."""
+    script = lambda req: "drop" if 250 <= req.tick < 270 else "reply"  # noqa: E731
+    policy = scripted_policy(script=script)
+    asked: dict[float, dict[int, float]] = {}
+    config = robot_config(
+        zenoh_connector, lockstep=True, reply_timeout=0.05, default_goal=(0.0, -0.2, 0.27)
+    )
     for gain in (0.0, 1.0):
         before = len(policy.requests)
-        config = robot_config(zenoh_connector, lockstep=True, default_goal=(0.0, -0.2, 0.27))
-        config = replace(config, heading_gain=gain)
-        with RobotClient(config) as client:
-            summary = client.run(ticks=60)
+        with RobotClient(replace(config, heading_gain=gain)) as client:
+            summary = client.run(ticks=300)
         assert all(np.allclose(r.goal, [0.0, -0.2, 0.27]) for r in summary.records)
-        asked[gain] = [float(r.goals[-1][1]) for r in policy.requests[before:]]
-    np.testing.assert_allclose(asked[0.0], -0.2, rtol=1e-6)
-    assert asked[1.0][-1] < -0.2 - 0.1, asked[1.0][-5:]  # ~60 ticks x 0.02 s x 0.2 rad/s owed
-    assert min(asked[1.0]) >= -0.2 - 0.15 - 1e-6  # the correction's bound
-
-
-def test_heading_hold_owes_nothing_after_safe(scripted_policy, zenoh_connector) -> None:
-    """Replies stop for 20 ticks, so the robot stands in SAFE; the first requests after it ask
-    for the goal's yaw rate again, not for the heading lost while standing."""
-    script = lambda req: "drop" if 30 <= req.tick < 50 else "reply"  # noqa: E731
-    policy = scripted_policy(script=script)
-    config = robot_config(
-        zenoh_connector, lockstep=True, reply_timeout=0.05, default_goal=(0.0, 0.3, 0.27)
-    )
-    with RobotClient(replace(config, heading_gain=1.0)) as client:
-        summary = client.run(ticks=80)
-    modes = {r.tick: r.mode for r in summary.records}
-    safe = [t for t, m in modes.items() if m == RobotMode.SAFE.value and t > 0]
-    assert safe, modes
-    after = {r.tick: float(r.goals[-1][1]) for r in policy.requests if r.tick > max(safe)}
-    assert after[max(safe) + 2] < 0.3 + 0.02, after  # one tick's owed heading, not 20 ticks'
+        asked[gain] = {r.tick: float(r.goals[-1][1]) for r in policy.requests[before:]}
+    np.testing.assert_allclose(list(asked[0.0].values()), -0.2, rtol=1e-6)
+    held = asked[1.0]
+    assert held[240] == pytest.approx(-0.2 - 0.15, abs=1e-6)  # 2.8 s owed at 0.2 rad/s, bounded
+    safe = [r.tick for r in summary.records if r.mode == RobotMode.SAFE.value and r.tick > 0]
+    assert safe and min(safe) >= 250, safe
+    assert held[max(safe) + 2] == pytest.approx(-0.2, abs=1e-6), held
 
 
 def test_state_telemetry_and_liveliness_are_published(scripted_policy, zenoh_connector) -> None:

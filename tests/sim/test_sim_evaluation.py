@@ -55,13 +55,13 @@ def test_heading_hold_changes_the_goal_asked_and_not_the_goal_scored() -> None:
     policy = RecordingPolicy()  # stands: the heading owed to a left turn grows every tick
     goal = np.array([0.2, 0.3, 0.27])
     hold = heading_hold_for(policy, 1.0, env.config.control_dt)
-    trial = rollout(env, policy, goal, Dynamics(), seed=0, max_time=1.0, heading_hold=hold)
+    trial = rollout(env, policy, goal, Dynamics(), seed=0, max_time=4.0, heading_hold=hold)
     np.testing.assert_array_equal(trial.goal, np.tile(goal, (len(trial.time), 1)))
     asked = np.array([g[1] for g in policy.goals])
-    assert np.all(np.diff(asked) >= 0) and asked[0] == pytest.approx(0.3)  # inside the dead band
-    assert asked[-1] == pytest.approx(0.3 + 0.15)  # 1 s x 0.3 rad/s owed, past the bound
+    assert np.all(np.diff(asked) >= 0) and asked[0] == pytest.approx(0.3)  # settling
+    assert asked[-1] == pytest.approx(0.3 + 0.15)  # 2 s x 0.3 rad/s owed, past the bound
     np.testing.assert_allclose(
-        np.array(policy.goals)[:, [0, 2]], np.tile(goal[[0, 2]], (51, 1)), rtol=1e-6
+        np.array(policy.goals)[:, [0, 2]], np.tile(goal[[0, 2]], (201, 1)), rtol=1e-6
     )
     # A second trial starts with nothing owed.
     rollout(env, policy, goal, Dynamics(), seed=0, max_time=0.1, heading_hold=hold)

@@ -41,7 +41,7 @@ def closed_loop_mean_yaw(gain: float, bias: float, goal_yaw: float, seconds: flo
         asked = hold.policy_goal(state(gyro=(0.0, 0.0, yaw)), goal)
         yaw += (bias * asked[1] - yaw) * DT / 0.1
         measured.append(yaw)
-    return float(np.mean(measured[round(3.0 / DT) :]))
+    return float(np.mean(measured[round(5.0 / DT) :]))
 
 
 def test_the_hold_removes_a_steady_yaw_rate_bias() -> None:
@@ -69,7 +69,7 @@ def test_the_correction_is_bounded_and_a_stop_resets_it() -> None:
 def test_the_corrected_goal_stays_inside_the_checkpoint_range_and_gain_zero_is_off() -> None:
     hold = HeadingHold(HeadingHoldConfig(gain=1.0), DT, yaw_rate_range=(-0.4, 0.4))
     goal = np.array([0.2, 0.35, 0.27])
-    for _ in range(200):
+    for _ in range(300):
         asked = hold.policy_goal(state(), goal)
     assert asked[1] == pytest.approx(0.4)
     off = HeadingHold(HeadingHoldConfig(gain=0.0), DT)
@@ -77,7 +77,23 @@ def test_the_corrected_goal_stays_inside_the_checkpoint_range_and_gain_zero_is_o
         np.testing.assert_array_equal(off.policy_goal(state(), goal), goal)
 
 
-@pytest.mark.parametrize("field", ["gain", "dead_band", "max_error", "max_correction"])
+def test_the_hold_waits_for_the_gait_and_changes_the_goal_slowly() -> None:
+    cfg = HeadingHoldConfig(gain=1.0, settle_time=2.0, max_correction_rate=0.1)
+    hold = HeadingHold(cfg, DT)
+    goal = np.array([0.3, 0.3, 0.27])
+    asked = np.array([hold.policy_goal(state(), goal)[1] for _ in range(500)])
+    settle = round(2.0 / DT)
+    np.testing.assert_array_equal(asked[:settle], 0.3)  # however much heading is owed
+    assert np.max(np.abs(np.diff(asked))) <= 0.1 * DT + 1e-12
+    assert asked[-1] == pytest.approx(0.45)
+    hold.reset()
+    assert hold.policy_goal(state(), goal)[1] == 0.3 and hold.correction == 0.0
+
+
+@pytest.mark.parametrize(
+    "field",
+    ["gain", "dead_band", "max_error", "max_correction", "max_correction_rate", "settle_time"],
+)
 def test_bad_settings_are_refused(field: str) -> None:
     for bad in (-0.1, float("nan"), float("inf")):
         with pytest.raises(ValueError, match=field):
