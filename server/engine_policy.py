@@ -29,7 +29,8 @@ class EnginePolicy:
         self.goal_ranges = engine.goal_ranges  # name -> (lo, hi) the checkpoint was trained on
         self._noise = NoiseSource(seed)
         self._robot_id = robot_id
-        self._seq = 0
+        # Calls so far: call k draws the noise of seq k. Setting it replays a run from that call.
+        self.seq = 0
 
     @classmethod
     def from_path(
@@ -47,8 +48,8 @@ class EnginePolicy:
     def __call__(
         self, states: np.ndarray, prev_actions: np.ndarray, goals: np.ndarray
     ) -> np.ndarray:
-        self._seq += 1
-        noise = self._noise.draw(self._robot_id, self._seq, self.engine.noise_shape)
+        self.seq += 1
+        noise = self._noise.draw(self._robot_id, self.seq, self.engine.noise_shape)
         return self.engine.infer_one(states, prev_actions, goals, noise)
 
 

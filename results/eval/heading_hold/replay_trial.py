@@ -1,0 +1,68 @@
+"""Replay one trial of an eval JSON with and without the heading hold, on the same noise draws.
+
+    .venv/bin/python results/eval/heading_hold/replay_trial.py \
+        results/eval/heading_hold/go1_walk_variant_seed0.json forward_0.7 9
+
+An in-process eval draws each call's noise from the call's sequence number, which counts every
+call of the run (one per tick, plus tick 0's bootstrap), so trial k's draws start after the calls of
+every trial before it; the JSON's trial durations give that count. Prints whether the trial falls,
+and when, with the hold off and on: a fall before the hold's settle time is the policy's own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from server.engine_policy import EnginePolicy
+from sim.evaluation.cli import make_env
+from sim.evaluation.rollout import heading_hold_for, rollout
+from sim.evaluation.suites import SUITES, trial_dynamics
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("json")
+    parser.add_argument("goal", help="goal name, e.g. forward_0.7")
+    parser.add_argument("trial", type=int)
+    args = parser.parse_args()
+    run = json.loads(Path(args.json).read_text())
+    if run["suite"] != "paper" or run["via"] != "inprocess":
+        raise SystemExit("only in-process paper-suite runs can be replayed")
+    names = [r["name"] for r in run["results"]]
+    gi = names.index(args.goal)
+    control_dt = 0.02
+    calls = sum(
+        round(t["duration_s"] / control_dt) + 1 for r in run["results"][:gi] for t in r["per_trial"]
+    ) + sum(
+        round(t["duration_s"] / control_dt) + 1
+        for t in run["results"][gi]["per_trial"][: args.trial]
+    )
+    recorded = run["results"][gi]["per_trial"][args.trial]
+    print(
+        f"recorded: fell {recorded['fell']} at {recorded['duration_s']:.2f} s; {calls} calls before"
+    )
+    env = make_env(run["model"] or "")
+    path = run["policy"].removeprefix("checkpoint:")
+    for gain in (0.0, run.get("heading_gain") or 1.0):
+        policy = EnginePolicy.from_path(path)
+        policy.seq = calls  # the run's call count before this trial: the same noise draws
+        dyn = trial_dynamics(run["seed"], gi, args.trial)
+        if run["model"]:
+            dyn = dyn.with_description_values()
+        trial = rollout(
+            env,
+            policy,
+            np.array(SUITES["paper"][gi].goal),
+            dyn,
+            seed=run["seed"] * 1000 + gi * 100 + args.trial,
+            heading_hold=heading_hold_for(policy, gain, control_dt),
+        )
+        print(f"heading gain {gain}: fell {trial.fell}, {trial.duration:.2f} s")
+
+
+if __name__ == "__main__":
+    main()

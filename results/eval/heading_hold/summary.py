@@ -1,0 +1,52 @@
+"""The heading hold's effect on the shipped checkpoints, printed from committed eval JSON files.
+
+    .venv/bin/python results/eval/heading_hold/summary.py
+
+One row per checkpoint and case: stable trials, the worst goal's E_v, and the two turns' E_v,
+without the hold (the files the README's tables cite) and with it (`run.sh` in this folder).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[3]
+HERE = Path(__file__).resolve().parent
+# (checkpoint, case) -> the committed run without the hold.
+WITHOUT = {
+    ("go1_walk", "seed0"): "results/eval/go1_walk.json",
+    ("go1_walk", "seed1"): "results/eval/go1_walk_seed1.json",
+    ("go1_walk", "seed2"): "results/eval/action_noise/walk_v6n_6m_trainseed1_seed2.json",
+    ("go1_walk", "variant_seed0"): "results/eval/go1_walk_variant10.json",
+    ("go1_walk", "variant_seed1"): "results/eval/go1_walk_variant10_seed1.json",
+    ("go1_multiskill", "seed0"): "results/eval/go1_multiskill.json",
+    ("go1_multiskill", "seed1"): "results/eval/go1_multiskill_seed1.json",
+    ("go1_multiskill", "seed2"): "results/eval/go1_multiskill_seed2.json",
+    ("go1_multiskill", "variant_seed0"): "results/eval/history/multiskill_h16_8m_s0_variant10.json",
+    ("go1_multiskill", "variant_seed1"): "results/eval/go1_multiskill_variant10_seed1.json",
+}
+
+
+def _row(path: Path) -> str:
+    results = json.loads(path.read_text())["results"]
+    trials = sum(len(r["per_trial"]) for r in results)
+    stable = sum(not t["fell"] for r in results for t in r["per_trial"])
+    evs = {r["name"]: r["ev_pct_mean"] for r in results}
+    worst = max(evs, key=lambda n: evs[n] or 0.0)
+    turns = " / ".join(f"{evs[n]:.1f}" for n in ("turn_left_0.3", "turn_right_0.3"))
+    return f"{stable} / {trials} | {evs[worst]:.1f} ({worst}) | {turns}"
+
+
+def main() -> None:
+    print("| checkpoint | case | hold | stable | worst E_v % (goal) | turn left / right E_v % |")
+    print("|---|---|---|---|---|---|")
+    for (name, case), without in WITHOUT.items():
+        held = HERE / f"{name}_{case}.json"
+        print(f"| `{name}` | {case} | off | {_row(ROOT / without)} |")
+        if held.is_file():
+            print(f"| `{name}` | {case} | **on** | {_row(held)} |")
+
+
+if __name__ == "__main__":
+    main()
