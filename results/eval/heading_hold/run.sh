@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The shipped checkpoints with the robot's heading hold (sim.heading_hold, --heading-gain 1): the
 # paper suite on eval seeds 0-2 (nominal description, randomized dynamics), the second description
-# (sim/assets/go1_variant_damped_soft.xml) on eval seeds 0 and 1, and the transitions suite, 10
-# trials each. The same runs without the hold are the committed results/eval/go1_*.json files.
+# (sim/assets/go1_variant_damped_soft.xml) on eval seeds 0 and 1, 10 trials per goal; the
+# transitions suite, 5 per schedule; through a real server over Zenoh, 5 per goal. The same runs
+# without the hold are the committed files that summary.py names.
 # Args: checkpoint names (default: both shipped DDPMs).
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
@@ -22,4 +23,6 @@ for name in ${@:-go1_walk go1_multiskill}; do
   done
   .venv/bin/diffuseloco eval --policy $ck --suite transitions --trials 5 --seed 0 --heading-gain $gain \
       --json $out/${name}_transitions.json > $out/${name}_transitions.md
+  .venv/bin/diffuseloco eval --policy $ck --via zenoh --suite paper --trials 5 --seed 0 \
+      --heading-gain $gain --json $out/${name}_via_zenoh.json > $out/${name}_via_zenoh.md
 done
