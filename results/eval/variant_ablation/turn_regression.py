@@ -1,0 +1,87 @@
+"""What sets the shipped policies' turn rate under randomized dynamics: a least-squares fit of each
+turn trial's yaw-rate ratio (mean yaw rate after 3 s ÷ commanded, signed) on its drawn dynamics.
+
+    .venv/bin/python results/eval/variant_ablation/turn_regression.py
+
+Inputs: the committed paper-suite runs on eval seeds 0-2 (nominal description, no heading hold),
+the two turn goals, trials that did not fall. Each coefficient is the change of the ratio per
+standard deviation of that parameter over the trials, with its standard error.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[3]
+RUNS = {
+    "go1_walk": (
+        "results/eval/go1_walk.json",
+        "results/eval/go1_walk_seed1.json",
+        "results/eval/action_noise/walk_v6n_6m_trainseed1_seed2.json",
+    ),
+    "go1_multiskill": (
+        "results/eval/go1_multiskill.json",
+        "results/eval/go1_multiskill_seed1.json",
+        "results/eval/go1_multiskill_seed2.json",
+    ),
+}
+PARAMETERS = (
+    "kp_scale",
+    "kd_scale",
+    "payload",
+    "friction",
+    "joint_damping_scale",
+    "armature_scale",
+    "frictionloss_scale",
+    "contact_timeconst_scale",
+)
+
+
+def turn_trials(paths: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(N, P) drawn parameters and (N,) yaw-rate ratios of the turn trials that stayed up."""
+    rows, ratios = [], []
+    for path in paths:
+        for result in json.loads((ROOT / path).read_text())["results"]:
+            commanded = result["goal"]["yaw_rate"]
+            if commanded == 0.0:
+                continue
+            for trial in result["per_trial"]:
+                if trial["fell"] or trial["mean_yaw_rate"] is None:
+                    continue
+                rows.append([trial["dynamics"][p] for p in PARAMETERS])
+                ratios.append(trial["mean_yaw_rate"] / commanded)
+    return np.array(rows), np.array(ratios)
+
+
+def fit(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients (intercept first, then per standard deviation) and their standard errors."""
+    design = np.c_[np.ones(len(y)), (x - x.mean(0)) / x.std(0)]
+    coef, *_ = np.linalg.lstsq(design, y, rcond=None)
+    residual = y - design @ coef
+    dof = len(y) - design.shape[1]
+    cov = np.linalg.inv(design.T @ design) * (residual @ residual / dof)
+    return coef, np.sqrt(np.diag(cov))
+
+
+def main() -> None:
+    print("| parameter | " + " | ".join(f"`{name}`" for name in RUNS) + " |")
+    print("|---|" + "---|" * len(RUNS))
+    fits = {}
+    for name, paths in RUNS.items():
+        x, y = turn_trials(paths)
+        fits[name] = (fit(x, y), len(y), x.std(0))
+    print(
+        "| mean ratio (trials) | "
+        + " | ".join(f"{c[0]:.3f} ± {s[0]:.3f} ({n})" for (c, s), n, _ in fits.values())
+        + " |"
+    )
+    for i, parameter in enumerate(PARAMETERS, start=1):
+        cells = [f"{c[i]:+.3f} ± {s[i]:.3f} per {sd[i - 1]:.2f}" for (c, s), _, sd in fits.values()]
+        print(f"| {parameter} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
