@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.randomization import Dynamics
+
 ROOT = Path(__file__).resolve().parents[3]
 RUNS = {
     "go1_walk": (
@@ -28,20 +30,11 @@ RUNS = {
         "results/eval/go1_multiskill_seed2.json",
     ),
 }
-PARAMETERS = (
-    "kp_scale",
-    "kd_scale",
-    "payload",
-    "friction",
-    "joint_damping_scale",
-    "armature_scale",
-    "frictionloss_scale",
-    "contact_timeconst_scale",
-)
 
 
 def turn_trials(paths: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """(N, P) drawn parameters and (N,) yaw-rate ratios of the turn trials that stayed up."""
+    """(N, F) drawn dynamics (every `Dynamics` field) and (N,) yaw-rate ratios of the turn trials
+    that stayed up."""
     rows, ratios = [], []
     for path in paths:
         for result in json.loads((ROOT / path).read_text())["results"]:
@@ -51,7 +44,7 @@ def turn_trials(paths: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
             for trial in result["per_trial"]:
                 if trial["fell"] or trial["mean_yaw_rate"] is None:
                     continue
-                rows.append([trial["dynamics"][p] for p in PARAMETERS])
+                rows.append([trial["dynamics"][f] for f in Dynamics.field_names()])
                 ratios.append(trial["mean_yaw_rate"] / commanded)
     return np.array(rows), np.array(ratios)
 
@@ -72,13 +65,15 @@ def main() -> None:
     fits = {}
     for name, paths in RUNS.items():
         x, y = turn_trials(paths)
-        fits[name] = (fit(x, y), len(y), x.std(0))
+        varied = x.std(0) > 0  # the fields drawn per trial (noise levels and kicks are fixed)
+        parameters = [f for f, v in zip(Dynamics.field_names(), varied, strict=True) if v]
+        fits[name] = (fit(x[:, varied], y), len(y), x[:, varied].std(0))
     print(
         "| mean ratio (trials) | "
         + " | ".join(f"{c[0]:.3f} ± {s[0]:.3f} ({n})" for (c, s), n, _ in fits.values())
         + " |"
     )
-    for i, parameter in enumerate(PARAMETERS, start=1):
+    for i, parameter in enumerate(parameters, start=1):
         cells = [f"{c[i]:+.3f} ± {s[i]:.3f} per {sd[i - 1]:.2f}" for (c, s), _, sd in fits.values()]
         print(f"| {parameter} | " + " | ".join(cells) + " |")
 
