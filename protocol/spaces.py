@@ -24,6 +24,17 @@ STATE_LAYOUT: tuple[tuple[str, int], ...] = (
 )
 STATE_DIM = sum(size for _, size in STATE_LAYOUT)  # 30
 
+
+def state_slice(name: str) -> slice:
+    """Where the field `name` of STATE_LAYOUT sits in a state vector."""
+    start = 0
+    for field, size in STATE_LAYOUT:
+        if field == name:
+            return slice(start, start + size)
+        start += size
+    raise ValueError(f"`name` must be one of {[f for f, _ in STATE_LAYOUT]}. Got {name!r}.")
+
+
 # Action a: absolute joint-position PD targets in radians, in JOINT_NAMES order.
 ACTION_DIM = NUM_JOINTS
 ACTION_MODE = "absolute"

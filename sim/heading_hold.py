@@ -13,12 +13,12 @@ goal's: at a steady state the error is constant, so the yaw rate's mean is the g
 The hold is a slow loop for a steady bias; disturbances are the policy's to ride out:
 - a dead band keeps the goal still within a stride: the trunk's yaw rate swings by ±0.4 rad/s in a
   pace, so the heading error swings by a few hundredths of a radian each stride, and a goal that
-  follows it jitters from tick to tick, which the data never showed (with no dead band, go1_walk
-  fell in 3 of 30 forward_0.7 trials, in the first 1.5 s);
+  follows it jitters from tick to tick, which the data never showed;
 - it starts integrating only `settle_time` after a reset (an episode's start, a stop), once the gait
   is under way, and its correction changes at most `max_correction_rate`: a start-up stumble that
-  yaws the trunk 0.2 rad in 0.2 s otherwise had the policy asked to turn mid-recovery, and it fell
-  (1 of 50 forward_0.7 trials with the dead band alone).
+  yaws the trunk 0.2 rad in 0.2 s otherwise has the policy asked to turn mid-recovery.
+Versions without these parts saw go1_walk fall early in forward_0.7 trials (3 of 30, then 1 of 50);
+whether the hold or the policy's own start caused them was not separated (README, heading hold).
 
 The goal a user sets stays the goal that is recorded and scored; only the policy's input changes.
 A stop goal resets the hold (a standing robot must not be asked to turn back).
@@ -30,11 +30,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from protocol.spaces import STATE_DIM, is_stop_goal
+from protocol.spaces import STATE_DIM, is_stop_goal, state_slice
 
-# Where projected gravity and the gyro sit in a state vector (protocol.spaces.STATE_LAYOUT).
-_GRAVITY = slice(24, 27)
-_GYRO = slice(27, 30)
+_GRAVITY = state_slice("projected_gravity")
+_GYRO = state_slice("base_ang_vel")
 
 
 @dataclass(frozen=True)

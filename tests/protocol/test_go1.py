@@ -10,7 +10,7 @@ from protocol import go1
 from protocol.codec import decode, encode
 from protocol.errors import ErrorCode, ProtocolError
 from protocol.messages import Goal
-from protocol.spaces import GOAL_FIELDS, NUM_JOINTS
+from protocol.spaces import GOAL_FIELDS, NUM_JOINTS, STATE_DIM, STATE_LAYOUT, state_slice
 
 
 def test_goal_tables_are_keyed_by_goal_fields_in_order() -> None:
@@ -48,3 +48,12 @@ def test_codec_goal_limits_are_the_wire_limits(name: str) -> None:
         with pytest.raises(ProtocolError) as info:
             decode(_goal_bytes(**{name: value}), Goal)
         assert info.value.code == ErrorCode.OUT_OF_RANGE
+
+
+def test_state_slices_tile_the_state_in_layout_order() -> None:
+    slices = [state_slice(name) for name, _ in STATE_LAYOUT]
+    assert slices[0].start == 0 and slices[-1].stop == STATE_DIM
+    assert all(a.stop == b.start for a, b in zip(slices[:-1], slices[1:], strict=True))
+    assert state_slice("base_ang_vel") == slice(27, 30)
+    with pytest.raises(ValueError, match="name"):
+        state_slice("base_lin_vel")  # not measured: the state is proprioception only
