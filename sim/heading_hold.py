@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from protocol.spaces import STATE_DIM, is_stop_goal, state_slice
+from protocol.spaces import CONTROL_DT, STATE_DIM, is_stop_goal, state_slice
 
 _GRAVITY = state_slice("projected_gravity")
 _GYRO = state_slice("base_ang_vel")
@@ -80,7 +80,7 @@ class HeadingHold:
     def __init__(
         self,
         config: HeadingHoldConfig | None = None,
-        control_dt: float = 0.02,
+        control_dt: float = CONTROL_DT,
         yaw_rate_range: tuple[float, float] | None = None,
     ) -> None:
         self.config = config or HeadingHoldConfig()

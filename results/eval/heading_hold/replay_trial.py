@@ -34,18 +34,15 @@ def main() -> None:
         raise SystemExit("only in-process paper-suite runs can be replayed")
     names = [r["name"] for r in run["results"]]
     gi = names.index(args.goal)
-    control_dt = 0.02
-    calls = sum(
-        round(t["duration_s"] / control_dt) + 1 for r in run["results"][:gi] for t in r["per_trial"]
-    ) + sum(
-        round(t["duration_s"] / control_dt) + 1
-        for t in run["results"][gi]["per_trial"][: args.trial]
-    )
+    env = make_env(run["model"] or "")
+    control_dt = env.config.control_dt
+    earlier = [t for r in run["results"][:gi] for t in r["per_trial"]]
+    earlier += run["results"][gi]["per_trial"][: args.trial]
+    calls = sum(round(t["duration_s"] / control_dt) + 1 for t in earlier)  # + tick 0's bootstrap
     recorded = run["results"][gi]["per_trial"][args.trial]
     print(
         f"recorded: fell {recorded['fell']} at {recorded['duration_s']:.2f} s; {calls} calls before"
     )
-    env = make_env(run["model"] or "")
     path = run["policy"].removeprefix("checkpoint:")
     for gain in (0.0, run.get("heading_gain") or 1.0):
         policy = EnginePolicy.from_path(path)

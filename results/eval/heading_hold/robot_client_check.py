@@ -43,7 +43,8 @@ def main() -> None:
         server = ServerProcess.loopback(Path(args.checkpoint), ckpt_dir, secrets.token_urlsafe(24))
         server.start(ready_timeout=120.0)
         try:
-            ticks = round(args.seconds / 0.02)
+            dt = env_config.control_dt
+            ticks = round(args.seconds / dt)
             for gain in (0.0, 1.0):
                 # One client per gain: its episodes continue one request sequence, so each draws
                 # its own policy noise (the server keys the noise by robot id and request seq).
@@ -65,7 +66,7 @@ def main() -> None:
                     steady = [
                         world_yaw_rate(r.state)
                         for r in summary.records
-                        if r.episode == episode and r.tick * 0.02 > 3.0
+                        if r.episode == episode and r.tick * dt > 3.0
                     ]
                     means.append(float(np.mean(steady)))
                     print(f"gain {gain}: episode {episode}: mean yaw {means[-1]:.3f} rad/s")

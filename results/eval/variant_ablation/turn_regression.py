@@ -67,14 +67,19 @@ def main() -> None:
         x, y = turn_trials(paths)
         varied = x.std(0) > 0  # the fields drawn per trial (noise levels and kicks are fixed)
         parameters = [f for f, v in zip(Dynamics.field_names(), varied, strict=True) if v]
-        fits[name] = (fit(x[:, varied], y), len(y), x[:, varied].std(0))
+        fits[name] = (fit(x[:, varied], y), len(y), x[:, varied].std(0), parameters)
     print(
         "| mean ratio (trials) | "
-        + " | ".join(f"{c[0]:.3f} ± {s[0]:.3f} ({n})" for (c, s), n, _ in fits.values())
+        + " | ".join(f"{c[0]:.3f} ± {s[0]:.3f} ({n})" for (c, s), n, _, _ in fits.values())
         + " |"
     )
-    for i, parameter in enumerate(parameters, start=1):
-        cells = [f"{c[i]:+.3f} ± {s[i]:.3f} per {sd[i - 1]:.2f}" for (c, s), _, sd in fits.values()]
+    names = [fitted[3] for fitted in fits.values()]
+    if any(n != names[0] for n in names):
+        raise SystemExit(f"the runs drew different dynamics fields: {names}")
+    for i, parameter in enumerate(names[0], start=1):
+        cells = [
+            f"{c[i]:+.3f} ± {s[i]:.3f} per {sd[i - 1]:.2f}" for (c, s), _, sd, _ in fits.values()
+        ]
         print(f"| {parameter} | " + " | ".join(cells) + " |")
 
 
