@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Export the shipped checkpoints from their training runs and evaluate them (the README's tables).
 # Run after the `diffuseloco train` commands in the README.
-#   checkpoints/go1_walk.onnx         runs/go1_walk        small, DDPM 10 steps, trot + pace (default)
+#   checkpoints/go1_walk.onnx         runs/go1_walk        small, h = 16, DDPM 10 steps, trot + pace (default)
 #   checkpoints/go1_walk_int8.onnx    runs/go1_walk        the same weights, 8-bit per-step matrices
 #   checkpoints/go1_walk_ddim5.onnx   runs/go1_walk        the same weights, DDIM 5 steps
 #   checkpoints/go1_multiskill.onnx   runs/go1_multiskill  small, DDPM 10 steps, trot/pace/bound/pronk
 # `go1_walk_tf_rhc.onnx` (the MSE baseline) is the previous release's file, not re-exported here.
-#   bash scripts/evaluate_shipped.sh [export|paper|transitions|variant|census|all]
+#   bash scripts/evaluate_shipped.sh [export|paper|transitions|variant|zenoh|census|all]
+# NAMES (default: both DDPMs) and SEEDS (paper suite, default 0 1 2) narrow a run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 dl=.venv/bin/diffuseloco
@@ -38,11 +39,19 @@ for name in ${NAMES:-go1_walk go1_multiskill}; do
   if [[ $what == variant || $what == all ]]; then
     $dl eval --policy checkpoint:$ckpt --suite paper --trials 4 --seed 0 --model $variant \
       --json results/eval/${name}_variant.json | tee results/eval/${name}_variant.md
+    for seed in 0 1; do  # seed 0 -> NAME_variant10.json, seed S -> NAME_variant10_seedS.json
+      out=results/eval/${name}_variant10$([[ $seed == 0 ]] || echo _seed$seed)
+      $dl eval --policy checkpoint:$ckpt --suite paper --trials 10 --seed $seed --model $variant \
+        --json $out.json | tee $out.md
+    done
+  fi
+  if [[ $what == zenoh || $what == all ]]; then  # a real server process, queried over Zenoh
+    $dl eval --policy checkpoint:$ckpt --via zenoh --suite paper --trials 5 --seed 0 \
+      --json results/eval/${name}_via_zenoh.json | tee results/eval/${name}_via_zenoh.md
+  fi
+  if [[ $what == census || $what == all ]]; then
+    experts=$([[ $name == go1_multiskill ]] && echo trot,pace,bound,pronk || echo trot,pace)
+    $dl diagnose modes $ckpt --experts $experts --resets 6 --draws 30 \
+      --json results/eval/${name}_modes.json --plot results/eval/${name}_modes.png
   fi
 done
-if [[ $what == census || $what == all ]]; then
-  $dl diagnose modes checkpoints/go1_walk.onnx --experts trot,pace --resets 6 --draws 30 \
-    --json results/eval/go1_walk_modes.json --plot results/eval/go1_walk_modes.png
-  $dl diagnose modes checkpoints/go1_multiskill.onnx --experts trot,pace,bound,pronk --resets 6 \
-    --draws 30 --json results/eval/go1_multiskill_modes.json --plot results/eval/go1_multiskill_modes.png
-fi

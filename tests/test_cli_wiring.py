@@ -8,8 +8,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+from server.engine import InferenceEngine
+
 ROOT = Path(__file__).resolve().parents[1]
 CHECKPOINT = ROOT / "checkpoints" / "go1_walk.onnx"
+HISTORY = InferenceEngine.from_path(CHECKPOINT).history  # what the policy must take from the file
 
 CODE = f"""
 import importlib.metadata
@@ -38,7 +41,7 @@ from diffuseloco_cli.wiring import register_components
 register_components()
 assert policies.registered_prefixes() == ("checkpoint", "expert")
 policy = policies.resolve_policy("checkpoint:{CHECKPOINT}")
-assert type(policy).__name__ == "EnginePolicy" and policy.history == 8, policy
+assert type(policy).__name__ == "EnginePolicy" and policy.history == {HISTORY}, policy
 served = policies.served_policy("checkpoint:{CHECKPOINT}")
 assert hasattr(served, "__enter__") and hasattr(served, "__exit__")
 print("ok")

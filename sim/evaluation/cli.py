@@ -263,6 +263,17 @@ def run_eval(args: EvalSettings) -> int:
     return 0
 
 
+def _checkpoint_id(policy_spec: str) -> str | None:
+    """The content id (server.engine.checkpoint_id_of) of a `checkpoint:PATH` policy, so a result
+    file still names the weights it measured after the file at PATH is replaced."""
+    kind, _, path = policy_spec.partition(":")
+    if kind != "checkpoint" or not Path(path).is_file():
+        return None
+    from server.engine import checkpoint_id_of
+
+    return checkpoint_id_of(Path(path).read_bytes())
+
+
 def _write_json(
     args: EvalSettings, via: str, results: list[dict], served_info: dict | None = None
 ) -> None:
@@ -272,6 +283,7 @@ def _write_json(
     Path(args.json_out).parent.mkdir(parents=True, exist_ok=True)
     payload = {
         "policy": args.policy,
+        "checkpoint_id": _checkpoint_id(args.policy),
         "via": via,
         "suite": "custom" if args.goal else args.suite,
         "seed": args.seed,

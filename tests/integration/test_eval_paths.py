@@ -7,6 +7,7 @@ import json
 import numpy as np
 
 from diffuseloco_cli.main import main
+from server.engine import checkpoint_id_of
 from trainer.export import export_random_checkpoint
 
 
@@ -26,4 +27,5 @@ def test_served_and_in_process_trajectories_are_identical(tmp_path) -> None:
     assert a["fell"] == b["fell"]
     np.testing.assert_allclose(a["distance_m"], b["distance_m"], rtol=1e-6)
     assert served["via"] == "zenoh" and served["served"]["requests"] > 10
-    assert len(served["served"]["checkpoint_ids"]) == 1
+    assert served["served"]["checkpoint_ids"] == [local["checkpoint_id"]]
+    assert local["checkpoint_id"] == checkpoint_id_of(ckpt.read_bytes())

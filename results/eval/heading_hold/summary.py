@@ -3,7 +3,8 @@
     .venv/bin/python results/eval/heading_hold/summary.py
 
 One row per checkpoint and case: stable trials, the worst goal's E_v, and the two turns' E_v,
-without the hold (the files the README's tables cite) and with it (`run.sh` in this folder).
+without the hold (the files the README's tables cite) and with it (`run.sh` in this folder; the
+h = 8 walking default's runs in go1_walk_h8/).
 """
 
 from __future__ import annotations
@@ -13,18 +14,60 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[3]
 HERE = Path(__file__).resolve().parent
-# (checkpoint, case) -> the committed run without the hold.
-WITHOUT = {
-    ("go1_walk", "seed0"): "results/eval/go1_walk.json",
-    ("go1_walk", "seed1"): "results/eval/go1_walk_seed1.json",
-    ("go1_walk", "seed2"): "results/eval/action_noise/walk_v6n_6m_trainseed1_seed2.json",
-    ("go1_walk", "variant_seed0"): "results/eval/go1_walk_variant10.json",
-    ("go1_walk", "variant_seed1"): "results/eval/go1_walk_variant10_seed1.json",
-    ("go1_multiskill", "seed0"): "results/eval/go1_multiskill.json",
-    ("go1_multiskill", "seed1"): "results/eval/go1_multiskill_seed1.json",
-    ("go1_multiskill", "seed2"): "results/eval/go1_multiskill_seed2.json",
-    ("go1_multiskill", "variant_seed0"): "results/eval/history/multiskill_h16_8m_s0_variant10.json",
-    ("go1_multiskill", "variant_seed1"): "results/eval/go1_multiskill_variant10_seed1.json",
+H8 = "results/eval/go1_walk_h8_v6n_s1"  # the h = 8 walking default before this release
+# (checkpoint, case) -> the committed run without the hold, and the one with it (run.sh).
+RUNS = {
+    ("go1_walk", "seed0"): ("results/eval/go1_walk.json", f"{HERE}/go1_walk_seed0.json"),
+    ("go1_walk", "seed1"): ("results/eval/go1_walk_seed1.json", f"{HERE}/go1_walk_seed1.json"),
+    ("go1_walk", "seed2"): ("results/eval/go1_walk_seed2.json", f"{HERE}/go1_walk_seed2.json"),
+    ("go1_walk", "variant_seed0"): (
+        "results/eval/go1_walk_variant10.json",
+        f"{HERE}/go1_walk_variant_seed0.json",
+    ),
+    ("go1_walk", "variant_seed1"): (
+        "results/eval/go1_walk_variant10_seed1.json",
+        f"{HERE}/go1_walk_variant_seed1.json",
+    ),
+    ("go1_walk_h8", "seed0"): (
+        f"{H8}/go1_walk.json",
+        f"{HERE}/go1_walk_h8/go1_walk_seed0.json",
+    ),
+    ("go1_walk_h8", "seed1"): (
+        f"{H8}/go1_walk_seed1.json",
+        f"{HERE}/go1_walk_h8/go1_walk_seed1.json",
+    ),
+    ("go1_walk_h8", "seed2"): (
+        "results/eval/action_noise/walk_v6n_6m_trainseed1_seed2.json",
+        f"{HERE}/go1_walk_h8/go1_walk_seed2.json",
+    ),
+    ("go1_walk_h8", "variant_seed0"): (
+        f"{H8}/go1_walk_variant10.json",
+        f"{HERE}/go1_walk_h8/go1_walk_variant_seed0.json",
+    ),
+    ("go1_walk_h8", "variant_seed1"): (
+        f"{H8}/go1_walk_variant10_seed1.json",
+        f"{HERE}/go1_walk_h8/go1_walk_variant_seed1.json",
+    ),
+    ("go1_multiskill", "seed0"): (
+        "results/eval/go1_multiskill.json",
+        f"{HERE}/go1_multiskill_seed0.json",
+    ),
+    ("go1_multiskill", "seed1"): (
+        "results/eval/go1_multiskill_seed1.json",
+        f"{HERE}/go1_multiskill_seed1.json",
+    ),
+    ("go1_multiskill", "seed2"): (
+        "results/eval/go1_multiskill_seed2.json",
+        f"{HERE}/go1_multiskill_seed2.json",
+    ),
+    ("go1_multiskill", "variant_seed0"): (
+        "results/eval/history/multiskill_h16_8m_s0_variant10.json",
+        f"{HERE}/go1_multiskill_variant_seed0.json",
+    ),
+    ("go1_multiskill", "variant_seed1"): (
+        "results/eval/go1_multiskill_variant10_seed1.json",
+        f"{HERE}/go1_multiskill_variant_seed1.json",
+    ),
 }
 
 
@@ -41,11 +84,10 @@ def _row(path: Path) -> str:
 def main() -> None:
     print("| checkpoint | case | hold | stable | worst E_v % (goal) | turn left / right E_v % |")
     print("|---|---|---|---|---|---|")
-    for (name, case), without in WITHOUT.items():
-        held = HERE / f"{name}_{case}.json"
+    for (name, case), (without, held) in RUNS.items():
         print(f"| `{name}` | {case} | off | {_row(ROOT / without)} |")
-        if held.is_file():
-            print(f"| `{name}` | {case} | **on** | {_row(held)} |")
+        if Path(held).is_file():
+            print(f"| `{name}` | {case} | **on** | {_row(Path(held))} |")
 
 
 if __name__ == "__main__":

@@ -34,13 +34,21 @@ def line(label: str, trials: list[dict]) -> str:
 def main() -> None:
     for path in sorted((EVAL / "variant_ablation").glob("*.json")):
         print(line(path.stem, turn_trials(path)))
-    for name, variant10 in (
-        ("go1_walk", EVAL / "go1_walk_variant10.json"),
-        ("go1_multiskill", EVAL / "history/multiskill_h16_8m_s0_variant10.json"),
+    for name, folder, variant10 in (
+        ("go1_walk", EVAL, EVAL / "go1_walk_variant10.json"),
+        (
+            "go1_walk_h8",
+            EVAL / "go1_walk_h8_v6n_s1",
+            EVAL / "go1_walk_h8_v6n_s1/go1_walk_variant10.json",
+        ),
+        ("go1_multiskill", EVAL, EVAL / "history/multiskill_h16_8m_s0_variant10.json"),
     ):
+        stem = name.removesuffix(
+            "_h8"
+        )  # the h = 8 file's runs keep the shipped names in their folder
         print(line(f"{name} full variant, 10 trials", turn_trials(variant10)))
-        print(line(f"{name} nominal, eval seed 0", turn_trials(EVAL / f"{name}.json")))
-        nominal = turn_trials(EVAL / f"{name}.json") + turn_trials(EVAL / f"{name}_seed1.json")
+        print(line(f"{name} nominal, eval seed 0", turn_trials(folder / f"{stem}.json")))
+        nominal = turn_trials(folder / f"{stem}.json") + turn_trials(folder / f"{stem}_seed1.json")
         soft = [t for t in nominal if t["dynamics"]["contact_timeconst_scale"] > 2.5]
         print(line(f"{name} nominal seeds 0-1, contact softness > 2.5x", soft))
 

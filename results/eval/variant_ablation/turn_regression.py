@@ -22,6 +22,11 @@ RUNS = {
     "go1_walk": (
         "results/eval/go1_walk.json",
         "results/eval/go1_walk_seed1.json",
+        "results/eval/go1_walk_seed2.json",
+    ),
+    "go1_walk_h8": (  # the h = 8 walking default before this release
+        "results/eval/go1_walk_h8_v6n_s1/go1_walk.json",
+        "results/eval/go1_walk_h8_v6n_s1/go1_walk_seed1.json",
         "results/eval/action_noise/walk_v6n_6m_trainseed1_seed2.json",
     ),
     "go1_multiskill": (
