@@ -1,7 +1,7 @@
 """Replay one trial of an eval JSON with and without the heading hold, on the same noise draws.
 
     .venv/bin/python results/eval/heading_hold/replay_trial.py \
-        results/eval/heading_hold/go1_walk_variant_seed0.json forward_0.7 9
+        results/eval/heading_hold/go1_walk_variant_seed0.json forward_0.7 9 [--checkpoint ONNX]
 
 An in-process eval draws each call's noise from the call's sequence number, which counts every
 call of the run (one per tick, plus tick 0's bootstrap), so trial k's draws start after the calls of
@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from server.engine import checkpoint_id_of
 from server.engine_policy import EnginePolicy
 from sim.evaluation.cli import make_env
 from sim.evaluation.rollout import heading_hold_for, rollout
@@ -28,6 +29,9 @@ def main() -> None:
     parser.add_argument("json")
     parser.add_argument("goal", help="goal name, e.g. forward_0.7")
     parser.add_argument("trial", type=int)
+    parser.add_argument(
+        "--checkpoint", default="", help="the ONNX the run measured, if no longer at its path"
+    )
     args = parser.parse_args()
     run = json.loads(Path(args.json).read_text())
     if run["suite"] != "paper" or run["via"] != "inprocess":
@@ -43,7 +47,10 @@ def main() -> None:
     print(
         f"recorded: fell {recorded['fell']} at {recorded['duration_s']:.2f} s; {calls} calls before"
     )
-    path = run["policy"].removeprefix("checkpoint:")
+    path = args.checkpoint or run["policy"].removeprefix("checkpoint:")
+    recorded_id = run.get("checkpoint_id")  # older files lack it: then the path is trusted
+    if recorded_id and checkpoint_id_of(Path(path).read_bytes()) != recorded_id:
+        raise SystemExit(f"{path} is not the checkpoint {recorded_id} that this run measured")
     for gain in (0.0, run.get("heading_gain") or 1.0):
         policy = EnginePolicy.from_path(path)
         policy.seq = calls  # the run's call count before this trial: the same noise draws
