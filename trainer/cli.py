@@ -11,6 +11,7 @@ import argparse
 import dataclasses
 import logging
 import os
+import sys
 from pathlib import Path
 from typing import Literal
 
@@ -148,7 +149,9 @@ class ExportSettings(Settings):
     """What `diffuseloco export` can be told."""
 
     run_dir: str = Field(
-        description="training run directory (holds last.pt)", json_schema_extra=POSITIONAL
+        description="training run directory (holds last.pt), or an fp32 .onnx checkpoint to "
+        "quantize without its run (with --weights int8 or int8dyn)",
+        json_schema_extra=POSITIONAL,
     )
     out: str | None = Field(None, description="output .onnx (default checkpoints/RUN.onnx)")
     sampler: Literal["ddpm", "ddim"] | None = Field(None, description="sampler of the graph")
@@ -170,6 +173,8 @@ def _export(args: argparse.Namespace) -> int:
 
     settings: ExportSettings = from_args(args)
     run_dir = Path(settings.run_dir)
+    if run_dir.suffix == ".onnx":
+        return _quantize(settings)
     out = Path(settings.out) if settings.out else Path("checkpoints") / f"{run_dir.name}.onnx"
     path = export_run(
         settings.run_dir,
@@ -179,6 +184,33 @@ def _export(args: argparse.Namespace) -> int:
         graph=settings.graph,
         weights=settings.weights,
     )
+    print(f"wrote {path}")
+    return 0
+
+
+def _quantize(settings: ExportSettings) -> int:
+    """`export CHECKPOINT.onnx --weights int8|int8dyn`: the 8-bit form of a shipped file."""
+    from google.protobuf.message import DecodeError
+
+    from trainer.export import quantize_checkpoint
+
+    src = Path(settings.run_dir)
+    given = {"sampler": settings.sampler, "steps": settings.steps}
+    if settings.weights == "fp32" or any(v is not None for v in given.values()):
+        print(
+            "diffuseloco export: an .onnx source can only be quantized (--weights int8 or "
+            "int8dyn); its sampler and steps are fixed, export its run to change them",
+            file=sys.stderr,
+        )
+        return 2
+    out = (
+        Path(settings.out) if settings.out else src.with_name(f"{src.stem}_{settings.weights}.onnx")
+    )
+    try:
+        path = quantize_checkpoint(src, out, weights=settings.weights)
+    except (FileNotFoundError, KeyError, ValueError, DecodeError) as exc:  # bad file or metadata
+        print(f"diffuseloco export: {exc}", file=sys.stderr)
+        return 2
     print(f"wrote {path}")
     return 0
 

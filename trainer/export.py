@@ -362,6 +362,89 @@ def export_random_checkpoint(
     )
 
 
+# Around the stand, as a walking robot's inputs are: the spread of each state field (raw units).
+_STAND_SPREAD = {"joint_pos": 0.4, "joint_vel": 4.0, "projected_gravity": 0.2, "base_ang_vel": 1.0}
+
+
+def _checkpoint_feeds(meta: CheckpointMetadata, batch: int, seed: int) -> dict:
+    """Raw inputs for comparing two forms of one checkpoint without its run (which holds the
+    normalizer ranges `_parity_feeds` spreads over): states and actions around the stand, goals
+    over the checkpoint's goal ranges."""
+    import numpy as np
+
+    from protocol.spaces import state_slice
+
+    rng = np.random.default_rng(seed)
+    h = meta.history
+    stand = np.asarray(meta.stand_action, np.float32)
+    states = np.zeros((batch, h, meta.state_dim), np.float32)
+    for name, spread in _STAND_SPREAD.items():
+        cols = state_slice(name)
+        states[..., cols] = rng.uniform(-spread, spread, states[..., cols].shape)
+    states[..., state_slice("joint_pos")] += stand
+    states[..., state_slice("projected_gravity").stop - 1] -= 1.0  # a roughly level base
+    actions = stand + rng.uniform(-0.4, 0.4, (batch, h, meta.action_dim))
+    low, high = (np.array([meta.goal_ranges[f][i] for f in meta.goal_fields]) for i in (0, 1))
+    goals = rng.uniform(low, high, (batch, h, meta.goal_dim))
+    noise = rng.standard_normal((batch, meta.sampling_steps, meta.horizon, meta.action_dim))
+    feeds = (states, actions, goals, noise)
+    return {k: v.astype(np.float32) for k, v in zip(ONNX_INPUTS, feeds, strict=True)}
+
+
+def quantize_checkpoint(src: str | Path, out_path: str | Path, weights: str = "int8") -> Path:
+    """The 8-bit form (`weights`: "int8" or "int8dyn", as `export_policy` writes them) of an
+    exported fp32 fused checkpoint, without its training run: the same weights, sampler and
+    metadata. Its parity is measured against the fp32 file (`_checkpoint_feeds`) and recorded; a
+    quantization off by more than INT8_PARITY_ATOL raises, and nothing is written."""
+    import onnx
+    import onnxruntime as ort
+
+    from trainer.onnx_quantize import quantize_dynamic_int8, quantize_weights
+
+    if weights not in ("int8", "int8dyn"):
+        raise ValueError(f"`weights` must be 'int8' or 'int8dyn'. Got {weights!r}.")
+    src, out_path = Path(src), Path(out_path)
+    meta = CheckpointMetadata.from_dict(read_metadata(src))
+    if meta.inference_graph != "fused" or meta.weights != "fp32":
+        raise ValueError(
+            f"{src} is a {meta.inference_graph} graph with {meta.weights} weights; "
+            "only an fp32 fused checkpoint can be quantized"
+        )
+    model = onnx.load(str(src))
+    del model.metadata_props[:]
+    if weights == "int8":
+        quant = quantize_weights(model, bits=8)
+    else:
+        quant = quantize_dynamic_int8(model, per_channel=True)
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = opts.inter_op_num_threads = 1
+    opts.log_severity_level = 3
+    cpu = ["CPUExecutionProvider"]
+    reference = ort.InferenceSession(model.SerializeToString(), opts, providers=cpu)
+    quantized = ort.InferenceSession(quant.SerializeToString(), opts, providers=cpu)
+    diff = 0.0
+    for seed, batch in enumerate((1, 3, 1)):
+        feed = _checkpoint_feeds(meta, batch, seed)
+        (a,), (b,) = reference.run(None, feed), quantized.run(None, feed)
+        diff = max(diff, float(abs(a - b).max()))
+    if not diff <= INT8_PARITY_ATOL:
+        raise RuntimeError(f"{weights} graph differs from {src} by {diff:.3f} > {INT8_PARITY_ATOL}")
+    meta = dataclasses.replace(
+        meta,
+        weights=weights,
+        weights_parity_max_abs=diff,
+        name=out_path.stem,
+        created=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+    )
+    entry = quant.metadata_props.add()
+    entry.key, entry.value = ONNX_METADATA_KEY, meta.to_json()
+    quant.producer_name = "diffuseloco.trainer"
+    onnx.checker.check_model(quant)
+    atomic_write_bytes(out_path, quant.SerializeToString())
+    logger.info("quantized %s (%s weights, parity %.3g) to %s", src, weights, diff, out_path)
+    return out_path
+
+
 def read_metadata(path: str | Path) -> dict[str, Any]:
     """The JSON metadata of an exported checkpoint."""
     import onnx

@@ -11,6 +11,7 @@ import onnxruntime as ort
 import pytest
 import torch
 
+from diffuseloco_cli.main import main
 from protocol.checkpoint_metadata import CHECKPOINT_METADATA_KEYS
 from protocol.spaces import ONNX_INPUTS, ONNX_METADATA_KEY, ONNX_OUTPUTS
 from trainer.config import get_config
@@ -160,6 +161,52 @@ def test_int8dyn_quantizes_activations_and_weights_of_the_per_step_matrices(tmp_
     assert fused.count("DynamicQuantizeMatMul") == ops.count("MatMulInteger")
     assert "MatMulInteger" not in fused
     _assert_lossy_but_close(sess)
+
+
+@pytest.mark.parametrize("weights", ["int8", "int8dyn"])
+def test_quantizing_a_shipped_file_equals_quantizing_at_export(tmp_path, weights: str) -> None:
+    """`export CHECKPOINT.onnx --weights W` (no run) writes the graph `export RUN --weights W`
+    writes: the same 8-bit weights, the same plans, the fp32 file's metadata with its own parity."""
+    fp32 = export_random_checkpoint(tmp_path / "f.onnx", "tiny", seed=1)
+    at_export = export_random_checkpoint(tmp_path / "e.onnx", "tiny", seed=1, weights=weights)
+    assert main(["export", str(fp32), "--weights", weights, "--out", str(tmp_path / "q.onnx")]) == 0
+    from_file = onnx.load(str(tmp_path / "q.onnx"))
+    reference = onnx.load(str(at_export))
+    inits = {t.name: onnx.numpy_helper.to_array(t) for t in from_file.graph.initializer}
+    expected = {t.name: onnx.numpy_helper.to_array(t) for t in reference.graph.initializer}
+    assert inits.keys() == expected.keys()
+    assert all(np.array_equal(inits[k], expected[k]) for k in inits)
+    feed = _feed(3, 10)
+    sessions = [
+        ort.InferenceSession(str(p), providers=["CPUExecutionProvider"])
+        for p in (tmp_path / "q.onnx", at_export)
+    ]
+    (a,), (b,) = (sess.run(None, feed) for sess in sessions)
+    np.testing.assert_array_equal(a, b)
+    meta, source = read_metadata(tmp_path / "q.onnx"), read_metadata(fp32)
+    assert meta["weights"] == weights and 0 < meta["weights_parity_max_abs"] < 0.25
+    for key in ("train_config", "dataset_fingerprint", "sampler", "sampling_steps", "history"):
+        assert meta[key] == source[key], key
+
+
+def test_quantizing_refuses_what_it_cannot_quantize(tmp_path, capsys) -> None:
+    int8 = export_random_checkpoint(tmp_path / "q.onnx", "tiny", seed=1, weights="int8")
+    traced = export_random_checkpoint(tmp_path / "t.onnx", "tiny", seed=1, graph="traced")
+    fp32 = export_random_checkpoint(tmp_path / "f.onnx", "tiny", seed=1)
+    (tmp_path / "junk.onnx").write_bytes(b"not a model")
+    out = str(tmp_path / "out.onnx")
+    cases = [
+        ([str(int8), "--weights", "int8"], "only an fp32 fused checkpoint"),
+        ([str(traced), "--weights", "int8"], "only an fp32 fused checkpoint"),
+        ([str(fp32)], "can only be quantized"),
+        ([str(fp32), "--weights", "int8", "--sampler", "ddim"], "can only be quantized"),
+        ([str(tmp_path / "junk.onnx"), "--weights", "int8"], "diffuseloco export:"),
+        ([str(tmp_path / "missing.onnx"), "--weights", "int8"], "diffuseloco export:"),
+    ]
+    for argv, message in cases:
+        assert main(["export", *argv, "--out", out]) == 2, argv
+        assert message in capsys.readouterr().err, argv
+    assert not (tmp_path / "out.onnx").exists()
 
 
 def test_int8_weights_need_the_fused_graph(tmp_path) -> None:
