@@ -179,12 +179,17 @@ def test_streams_dropped_at_once_give_their_slots_back(
     for _ in range(40):
         with _connect(server) as sock:
             sock.sendall(f"GET /events HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\n\r\n".encode())
+    # A count of 0 can come before the server has read every dropped request (one read late
+    # takes a slot until its disconnect is seen), so the check is that a new stream gets a slot
+    # within the wait, which fails only if dropped streams keep theirs.
+    with httpx.Client(base_url=server.http_url, timeout=10.0) as http:
+
+        def a_slot_is_free() -> bool:
+            with http.stream("GET", "/events") as again:
+                return again.status_code == 200
+
+        wait_until(a_slot_is_free, timeout=10.0, period=0.2)
     wait_until(lambda: server.context.fleet.events.count() == 0)
-    with (
-        httpx.Client(base_url=server.http_url, timeout=10.0) as http,
-        http.stream("GET", "/events") as again,
-    ):
-        assert again.status_code == 200
 
 
 def test_event_stream_delivers_without_polling(server: RunningServer) -> None:
