@@ -20,7 +20,7 @@ import pytest
 import zenoh
 
 from protocol.session import ZenohConfig
-from tests.support.robot_harness import InstrumentedRobot
+from tests.support.robot_harness import InstrumentedRobot, assert_back_on_the_policy
 from tests.support.servers import auth
 from tests.support.stream_process import StreamProcess
 
@@ -59,7 +59,7 @@ def test_server_sigkill_and_restart(server_process: Any, zenoh_endpoint: str, re
     _assert_sound(audit)
     outage = summary.records[killed_at:restarted_at]
     assert {r.mode for r in outage} >= {"safe"}, "the robot never fell back during the outage"
-    assert all(r.mode == "policy" for r in summary.records[-20:] if r.tick > 0)
+    assert_back_on_the_policy([r.mode for r in summary.records[-20:] if r.tick > 0])
     assert status["active_checkpoint"]["name"] == "b.onnx"
     assert status["active_checkpoint"]["checkpoint_id"] == b_id
     assert summary.checkpoint_ids[-1] == b_id

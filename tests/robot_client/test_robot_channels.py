@@ -16,6 +16,7 @@ from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
 from robot_client.loop import RobotClient
 from robot_client.recorder import record
+from tests.support.robot_harness import assert_back_on_the_policy
 from tests.support.scripted_policy import ScriptedPolicy
 from tests.support.waiting import wait_until
 
@@ -152,14 +153,6 @@ def test_recorder_writes_a_readable_dataset(
     assert ds.meta.robot_episodes[0][0] == "go1" and ds.meta.source == "recorded"
 
 
-def _assert_back_on_the_policy(modes: list[str]) -> None:
-    """The last 20 ticks are the policy's again: no SAFE, and at most two ticks on the plan
-    buffer (one late reply on a loaded 2-core machine falls back to it, by design)."""
-    tail = modes[-20:]
-    assert RobotMode.SAFE.value not in tail, tail
-    assert tail.count(RobotMode.POLICY.value) >= 18, tail
-
-
 def test_rides_out_a_server_outage_and_recovers(zenoh_listener, zenoh_connector) -> None:
     policy = ScriptedPolicy(zenoh_listener)
     config = robot_config(zenoh_connector)
@@ -182,7 +175,7 @@ def test_rides_out_a_server_outage_and_recovers(zenoh_listener, zenoh_connector)
     assert RobotMode.POLICY.value in modes[first_safe:], (
         "did not recover after the server came back"
     )
-    _assert_back_on_the_policy(modes)
+    assert_back_on_the_policy(modes)
 
 
 def test_client_mode_waits_for_its_router_and_survives_a_router_restart(zenoh_endpoint) -> None:
@@ -218,4 +211,4 @@ def test_client_mode_waits_for_its_router_and_survives_a_router_restart(zenoh_en
         router.close()
     modes = [r.mode for r in result["s"].records]
     assert RobotMode.SAFE.value in modes[60:140]
-    _assert_back_on_the_policy(modes)
+    assert_back_on_the_policy(modes)

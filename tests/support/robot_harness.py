@@ -15,10 +15,19 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
+from protocol.messages import RobotMode
 from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
 from robot_client.loop import RobotClient
 from robot_client.records import RunSummary
+
+
+def assert_back_on_the_policy(modes: list[str]) -> None:
+    """A recovered robot: its last 20 ticks have no SAFE and at most two ticks off the policy
+    (one late reply on a loaded 2-core machine falls back to the plan buffer, by design)."""
+    tail = modes[-20:]
+    assert RobotMode.SAFE.value not in tail, tail
+    assert sum(mode != RobotMode.POLICY.value for mode in tail) <= 2, tail
 
 
 @dataclass
