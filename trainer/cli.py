@@ -195,8 +195,7 @@ def _quantize(settings: ExportSettings) -> int:
     from trainer.export import quantize_checkpoint
 
     src = Path(settings.run_dir)
-    given = {"sampler": settings.sampler, "steps": settings.steps}
-    if settings.weights == "fp32" or any(v is not None for v in given.values()):
+    if settings.weights == "fp32" or settings.sampler is not None or settings.steps is not None:
         print(
             "diffuseloco export: an .onnx source can only be quantized (--weights int8 or "
             "int8dyn); its sampler and steps are fixed, export its run to change them",

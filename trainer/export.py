@@ -155,14 +155,39 @@ def _parity_feeds(policy: DiffusionPolicy, steps: int, batch: int, seed: int) ->
     }
 
 
-def check_parity(model_bytes: bytes, policy: DiffusionPolicy, sampler: str, steps: int) -> float:
-    """Max |ONNX - policy.sample| over a few random batches (sizes 1 and 3), in raw units."""
+def _cpu_session(model_bytes: bytes):
+    """One-thread CPU ONNX Runtime session for the parity checks."""
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = opts.inter_op_num_threads = 1
     opts.log_severity_level = 3
-    sess = ort.InferenceSession(model_bytes, opts, providers=["CPUExecutionProvider"])
+    return ort.InferenceSession(model_bytes, opts, providers=["CPUExecutionProvider"])
+
+
+def _quantized(model: Any, weights: str) -> Any:
+    """The fused fp32 `model` in the 8-bit form `weights` names ("int8" or "int8dyn")."""
+    from trainer.onnx_quantize import quantize_dynamic_int8, quantize_weights
+
+    if weights == "int8":
+        return quantize_weights(model, bits=8)
+    return quantize_dynamic_int8(model, per_channel=True)
+
+
+def _write_checkpoint(model: Any, meta: CheckpointMetadata, out_path: Path) -> None:
+    """`model` with `meta` under ONNX_METADATA_KEY, checked, written atomically to `out_path`."""
+    import onnx
+
+    entry = model.metadata_props.add()
+    entry.key, entry.value = ONNX_METADATA_KEY, meta.to_json()
+    model.producer_name = "diffuseloco.trainer"
+    onnx.checker.check_model(model)
+    atomic_write_bytes(out_path, model.SerializeToString())
+
+
+def check_parity(model_bytes: bytes, policy: DiffusionPolicy, sampler: str, steps: int) -> float:
+    """Max |ONNX - policy.sample| over a few random batches (sizes 1 and 3), in raw units."""
+    sess = _cpu_session(model_bytes)
     worst = 0.0
     for seed, batch in enumerate((1, 3, 1)):
         feed = _parity_feeds(policy, steps, batch, seed)
@@ -232,7 +257,6 @@ def export_policy(
     weights: `quantize_dynamic_int8`); both lossy, so their parity is recorded, and only a
     quantization off by more than INT8_PARITY_ATOL raises.
     """
-    import onnx
 
     from trainer import onnx_optimize
 
@@ -260,12 +284,7 @@ def export_policy(
             )
         graph_facts["fused_parity_max_abs"] = diff
         if weights in ("int8", "int8dyn"):
-            from trainer.onnx_quantize import quantize_dynamic_int8, quantize_weights
-
-            if weights == "int8":
-                model = quantize_weights(model, bits=8)
-            else:
-                model = quantize_dynamic_int8(model, per_channel=True)
+            model = _quantized(model, weights)
             diff = check_parity(model.SerializeToString(), policy, sampler, steps)
             if not diff <= INT8_PARITY_ATOL:
                 raise RuntimeError(
@@ -275,11 +294,7 @@ def export_policy(
     else:
         model = _traced_model(policy, sampler, steps)
     meta = dataclasses.replace(meta, **graph_facts)  # validated again
-    entry = model.metadata_props.add()
-    entry.key, entry.value = ONNX_METADATA_KEY, meta.to_json()
-    model.producer_name = "diffuseloco.trainer"
-    onnx.checker.check_model(model)
-    atomic_write_bytes(out_path, model.SerializeToString())
+    _write_checkpoint(model, meta, out_path)
     logger.info(
         "exported %s (%s, %d steps, %s graph, %s weights) to %s",
         config.name,
@@ -397,9 +412,6 @@ def quantize_checkpoint(src: str | Path, out_path: str | Path, weights: str = "i
     metadata. Its parity is measured against the fp32 file (`_checkpoint_feeds`) and recorded; a
     quantization off by more than INT8_PARITY_ATOL raises, and nothing is written."""
     import onnx
-    import onnxruntime as ort
-
-    from trainer.onnx_quantize import quantize_dynamic_int8, quantize_weights
 
     if weights not in ("int8", "int8dyn"):
         raise ValueError(f"`weights` must be 'int8' or 'int8dyn'. Got {weights!r}.")
@@ -412,16 +424,9 @@ def quantize_checkpoint(src: str | Path, out_path: str | Path, weights: str = "i
         )
     model = onnx.load(str(src))
     del model.metadata_props[:]
-    if weights == "int8":
-        quant = quantize_weights(model, bits=8)
-    else:
-        quant = quantize_dynamic_int8(model, per_channel=True)
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = opts.inter_op_num_threads = 1
-    opts.log_severity_level = 3
-    cpu = ["CPUExecutionProvider"]
-    reference = ort.InferenceSession(model.SerializeToString(), opts, providers=cpu)
-    quantized = ort.InferenceSession(quant.SerializeToString(), opts, providers=cpu)
+    quant = _quantized(model, weights)
+    reference = _cpu_session(model.SerializeToString())
+    quantized = _cpu_session(quant.SerializeToString())
     diff = 0.0
     for seed, batch in enumerate((1, 3, 1)):
         feed = _checkpoint_feeds(meta, batch, seed)
@@ -436,11 +441,7 @@ def quantize_checkpoint(src: str | Path, out_path: str | Path, weights: str = "i
         name=out_path.stem,
         created=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
     )
-    entry = quant.metadata_props.add()
-    entry.key, entry.value = ONNX_METADATA_KEY, meta.to_json()
-    quant.producer_name = "diffuseloco.trainer"
-    onnx.checker.check_model(quant)
-    atomic_write_bytes(out_path, quant.SerializeToString())
+    _write_checkpoint(quant, meta, out_path)
     logger.info("quantized %s (%s weights, parity %.3g) to %s", src, weights, diff, out_path)
     return out_path
 
