@@ -13,6 +13,7 @@ from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
 from robot_client.loop import RobotClient
 from server.process import http_json
+from tests.support.robot_harness import assert_back_on_the_policy
 
 CONTROL_DT = 0.02
 
@@ -61,9 +62,10 @@ def test_server_killed_for_a_second_then_restarted(shipped_server) -> None:
     """Real time: the robot rides out the outage in plan-buffer then safe mode, and recovers."""
     config = _robot_config(shipped_server, lockstep=False, reply_timeout=0.5)
     result = {}
+    stop = threading.Event()
     with RobotClient(config) as client:
         _set_goal(shipped_server, config.robot_id, client, vx=0.3)
-        runner = threading.Thread(target=lambda: result.update(s=client.run(duration=14.0)))
+        runner = threading.Thread(target=lambda: result.update(s=client.run(stop=stop)))
         runner.start()
         time.sleep(4.0)
         shipped_server.kill()
@@ -71,6 +73,10 @@ def test_server_killed_for_a_second_then_restarted(shipped_server) -> None:
         shipped_server.start(
             ready_timeout=120.0
         )  # same directory and ports: the same active checkpoint
+        # The run ends a fixed time after the new server is ready, however long its start took
+        # on a loaded machine, so the recovery is always given the same chance to show.
+        time.sleep(6.0)
+        stop.set()
         runner.join(timeout=120.0)
     summary = result["s"]
     modes = [r.mode for r in summary.records]
@@ -78,7 +84,7 @@ def test_server_killed_for_a_second_then_restarted(shipped_server) -> None:
     assert "plan_buffer" in modes and "safe" in modes
     first_safe = modes.index("safe")
     assert "policy" in modes[first_safe:], "the robot never returned to the policy"
-    assert modes[-1] == "policy"
+    assert_back_on_the_policy(modes)
     # Never a plan row applied to a tick it was not made for.
     for r in summary.records:
         if r.plan_tick >= 0:
