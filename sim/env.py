@@ -59,6 +59,11 @@ class EnvConfig:
             raise ValueError(f"`settle_time` must be >= 0. Got {self.settle_time}.")
 
     @property
+    def is_project_description(self) -> bool:
+        """True for the project's own Go1 MJCF, the one the data's randomization scales."""
+        return Path(self.model_path).resolve() == consts.MODEL_XML.resolve()
+
+    @property
     def substeps(self) -> int:
         return round(self.control_dt / self.sim_dt)
 
@@ -158,9 +163,16 @@ class Go1Env:
 
     # ----------------------------------------------------------------- episode
     def reset(self, seed: int | None = None, dynamics: Dynamics | None = None) -> Observation:
-        """Apply `dynamics` (nominal if None), stand up on STAND_ACTION, settle, and measure tick 0."""
+        """Apply `dynamics` (nominal if None), stand up on STAND_ACTION, settle, and measure tick 0.
+
+        On another description the draw's joint and contact scales are set to 1: that MJCF's own
+        values are what is being tested, and scaling them again would go past anything either
+        description was drawn from. `self.dynamics` is what was applied."""
         self._rng = np.random.default_rng(seed)
-        self._apply_dynamics(dynamics or Dynamics.nominal())
+        dynamics = dynamics or Dynamics.nominal()
+        if not self.config.is_project_description:
+            dynamics = dynamics.with_description_values()
+        self._apply_dynamics(dynamics)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self._home_key)
         # Start with the feet just above the floor: FK of the home pose puts them 0.288 m below.
         self.data.qpos[self._root_qpos + 2] = 0.29

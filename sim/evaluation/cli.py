@@ -79,8 +79,6 @@ def evaluate(
         per_trial = []
         for k in range(trials):
             dyn = trial_dynamics(seed, gi, k, nominal, friction, payload, push)
-            if model:
-                dyn = dyn.with_description_values()
             recorder = None
             if video and gi == 0 and k == 0:
                 from sim.evaluation.video import VideoRecorder
@@ -307,7 +305,6 @@ def _run_schedules(args: EvalSettings, schedules, served, via: str) -> int:
             seed=args.seed,
             plots=args.plots,
             env=make_env(args.model),
-            description_values=bool(args.model),
             heading_gain=args.heading_gain,
         )
     print(markdown_table(args.policy, results))

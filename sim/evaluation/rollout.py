@@ -134,5 +134,5 @@ def rollout(
         fallen=np.array(rec["fallen"], dtype=bool),
         torque=np.array(rec["torque"]),
         distance=distance,
-        dynamics=dynamics,
+        dynamics=env.dynamics,  # as applied (another description keeps its own joint values)
     )

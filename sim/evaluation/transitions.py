@@ -93,11 +93,9 @@ def evaluate_schedules(
     seed: int = 0,
     plots: str = "",
     env=None,
-    description_values: bool = False,
     heading_gain: float = 0.0,
 ) -> list[dict]:
     """Run `trials` randomized trials of each schedule; one result dict per schedule.
-    `description_values`: keep the MJCF's own joint and contact values (another description).
     `heading_gain`: the robot's heading hold (sim.heading_hold) at this gain; 0 leaves it off."""
     from sim.env import EnvConfig, Go1Env
     from sim.evaluation.policies import resolve_policy
@@ -112,8 +110,6 @@ def evaluate_schedules(
         per_trial = []
         for k in range(trials):
             dyn = trial_dynamics(seed, 100 + si, k)
-            if description_values:
-                dyn = dyn.with_description_values()
             trial = rollout(
                 env,
                 policy,

@@ -99,6 +99,27 @@ def test_joint_and_contact_randomization_reach_the_model() -> None:
         Dynamics(contact_timeconst_scale=0.0)
 
 
+def test_another_description_keeps_its_own_joint_and_contact_values() -> None:
+    """Every caller (eval, transitions, the robot client) gets the same rule from the simulator:
+    a randomized draw on another MJCF changes its gains, payload and friction, never its joint
+    and contact values, and `env.dynamics` says what was applied."""
+    from sim import constants as consts
+
+    variant = Go1Env(
+        EnvConfig(model_path=str(consts.MODEL_XML.parent / "go1_variant_damped_soft.xml"))
+    )
+    assert not variant.config.is_project_description and EnvConfig().is_project_description
+    dofs, feet = variant._qvel_idx, variant._foot_geoms
+    own = (variant.model.dof_damping[dofs].copy(), variant.model.geom_solref[feet, 0].copy())
+    dyn = Dynamics(joint_damping_scale=3.0, contact_timeconst_scale=2.0, kp_scale=1.1, friction=0.5)
+    variant.reset(seed=0, dynamics=dyn)
+    np.testing.assert_allclose(variant.model.dof_damping[dofs], own[0])
+    np.testing.assert_allclose(variant.model.geom_solref[feet, 0], own[1])
+    assert variant.dynamics == dyn.with_description_values()
+    assert variant.kp == pytest.approx(1.1 * variant.config.kp)
+    np.testing.assert_allclose(variant.model.geom_friction[feet, 0], 0.5)
+
+
 def test_ou_noise_has_its_stationary_std_and_correlation() -> None:
     from sim.randomization import ou_noise_step
 

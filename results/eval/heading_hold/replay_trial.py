@@ -55,8 +55,6 @@ def main() -> None:
         policy = EnginePolicy.from_path(path)
         policy.seq = calls  # the run's call count before this trial: the same noise draws
         dyn = trial_dynamics(run["seed"], gi, args.trial)
-        if run["model"]:
-            dyn = dyn.with_description_values()
         trial = rollout(
             env,
             policy,

@@ -7,9 +7,10 @@ Runs episodes of the turn goal 0.3 m/s, +0.3 rad/s with the robot's heading gain
 same seeds and prints each episode's mean world yaw rate after 3 s (from the robot's own gyro and
 gravity readings, as the hold measures it) and the episode's falls. On the project's own
 description the dynamics are randomized per episode as `diffuseloco robot --randomize` draws them;
-with `--model` they are that description's own (the robot's randomization would scale its joint
-and contact values again, past anything trained on), so the episodes differ by the seed and the
-policy's noise draws only.
+with `--model` they are that description's nominal ones, as the README's figures were measured, so
+the episodes differ by the seed and the policy's noise draws only. (Randomizing there would now
+draw gains, payload and friction but keep the description's joint and contact values: the
+simulator, `sim.env.Go1Env.reset`, owns that rule.)
 """
 
 from __future__ import annotations
