@@ -4,7 +4,6 @@
 #   checkpoints/go1_walk.onnx         runs/go1_walk        small, h = 16, DDPM 10 steps, trot + pace (default)
 #   checkpoints/go1_walk_int8.onnx    go1_walk.onnx        the same weights, 8-bit per-step matrices
 #   checkpoints/go1_walk_ddim5.onnx   runs/go1_walk        the same run, DDIM 5 steps
-# (the shipped go1_walk_ddim5 is a retrain of go1_walk's recipe: README, "Commands that produced")
 #   checkpoints/go1_multiskill.onnx   runs/go1_multiskill  small, DDPM 10 steps, trot/pace/bound/pronk
 # `go1_walk_tf_rhc.onnx` (the MSE baseline) is the previous release's file, not re-exported here.
 #   bash scripts/evaluate_shipped.sh [export|paper|transitions|variant|zenoh|census|all]
@@ -16,12 +15,16 @@ what=${1:-all}
 variant=sim/assets/go1_variant_damped_soft.xml
 mkdir -p results/eval
 if [[ $what == export || $what == all ]]; then
-  $dl export runs/go1_walk --out checkpoints/go1_walk.onnx
-  $dl export checkpoints/go1_walk.onnx --weights int8 --out checkpoints/go1_walk_int8.onnx
-  $dl export runs/go1_walk --sampler ddim --steps 5 --out checkpoints/go1_walk_ddim5.onnx
-  $dl export runs/go1_multiskill --out checkpoints/go1_multiskill.onnx
-  cp runs/go1_walk/loss_curve.png checkpoints/go1_walk_loss_curve.png
-  cp runs/go1_multiskill/loss_curve.png checkpoints/go1_multiskill_loss_curve.png
+  if [[ " ${NAMES:-go1_walk} " == *" go1_walk "* ]]; then
+    $dl export runs/go1_walk --out checkpoints/go1_walk.onnx
+    $dl export checkpoints/go1_walk.onnx --weights int8 --out checkpoints/go1_walk_int8.onnx
+    $dl export runs/go1_walk --sampler ddim --steps 5 --out checkpoints/go1_walk_ddim5.onnx
+    cp runs/go1_walk/loss_curve.png checkpoints/go1_walk_loss_curve.png
+  fi
+  if [[ " ${NAMES:-go1_multiskill} " == *" go1_multiskill "* ]]; then
+    $dl export runs/go1_multiskill --out checkpoints/go1_multiskill.onnx
+    cp runs/go1_multiskill/loss_curve.png checkpoints/go1_multiskill_loss_curve.png
+  fi
 fi
 for name in ${NAMES:-go1_walk go1_multiskill}; do
   ckpt=checkpoints/$name.onnx

@@ -1,0 +1,70 @@
+"""How many closed-loop trials the committed eval JSONs hold for one checkpoint file, and how many fell.
+
+    .venv/bin/python scripts/trials_by_checkpoint.py checkpoints/go1_walk.onnx
+
+Counts every `diffuseloco eval` JSON under results/ whose `checkpoint_id` is the file's (the id the
+server reports), so a README's "N of N trials stable" is a count, not a sum kept by hand. A run
+repeated under another file name (the same suite, goals, seed, description, hold and transport:
+in process, the same trials) is counted once. Older files that predate `checkpoint_id` are not
+counted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import Counter
+from pathlib import Path
+
+from server.engine import checkpoint_id_of
+
+
+def tally(checkpoint_id: str, root: Path) -> tuple[Counter[str], Counter[str]]:
+    """(trials, falls) per results folder for the eval JSONs that name `checkpoint_id`."""
+    trials: Counter[str] = Counter()
+    falls: Counter[str] = Counter()
+    seen: set[tuple] = set()
+    for path in sorted(root.rglob("*.json")):
+        try:
+            run = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            continue
+        if not isinstance(run, dict) or run.get("checkpoint_id") != checkpoint_id:
+            continue
+        results = run.get("results", [])
+        key = (
+            run.get("via"),
+            run.get("suite"),
+            run.get("seed"),
+            run.get("model"),
+            run.get("heading_gain"),
+            tuple(
+                (r.get("name"), str(r.get("goal")), len(r.get("per_trial", []))) for r in results
+            ),
+        )
+        if key in seen:
+            continue
+        seen.add(key)
+        folder = str(path.parent.relative_to(root))
+        for result in results:
+            for trial in result.get("per_trial", []):
+                trials[folder] += 1
+                falls[folder] += bool(trial.get("fell"))
+    return trials, falls
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoint", type=Path)
+    parser.add_argument("--root", type=Path, default=Path("results"))
+    args = parser.parse_args()
+    checkpoint_id = checkpoint_id_of(args.checkpoint.read_bytes())
+    trials, falls = tally(checkpoint_id, args.root)
+    for folder in sorted(trials):
+        print(f"{folder}: {trials[folder] - falls[folder]} of {trials[folder]} stable")
+    total, fell = sum(trials.values()), sum(falls.values())
+    print(f"{args.checkpoint} ({checkpoint_id}): {total - fell} of {total} trials stable")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,36 @@
+"""scripts/trials_by_checkpoint.py: the README's "N of N stable" counts."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from scripts.trials_by_checkpoint import tally
+
+
+def _run(path: Path, checkpoint_id: str, seed: int, fell: list[bool], model: str | None = None):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    trials = [{"fell": f} for f in fell]
+    run = {
+        "checkpoint_id": checkpoint_id,
+        "via": "in-process",
+        "suite": "paper",
+        "seed": seed,
+        "model": model,
+        "heading_gain": 0.0,
+        "results": [{"name": "forward_0.5", "goal": [0.5, 0, 0.27], "per_trial": trials}],
+    }
+    path.write_text(json.dumps(run))
+
+
+def test_counts_trials_and_falls_of_one_checkpoint_once_per_run(tmp_path: Path) -> None:
+    _run(tmp_path / "eval/a.json", "abc", 0, [False, True, False])
+    _run(tmp_path / "eval/copy/a_again.json", "abc", 0, [False, True, False])  # the same run
+    _run(tmp_path / "eval/b.json", "abc", 1, [False, False])
+    _run(tmp_path / "eval/variant.json", "abc", 1, [True], model="other.xml")
+    _run(tmp_path / "eval/other.json", "xyz", 0, [False] * 5)  # another checkpoint
+    (tmp_path / "eval/not_an_eval.json").write_text("[1, 2]")
+    (tmp_path / "eval/broken.json").write_text("{")
+    trials, falls = tally("abc", tmp_path)
+    assert sum(trials.values()) == 6 and sum(falls.values()) == 2
+    assert trials["eval"] == 6 and "eval/copy" not in trials
