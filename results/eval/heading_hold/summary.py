@@ -4,7 +4,7 @@
 
 One row per checkpoint and case: stable trials, the worst goal's E_v, and the two turns' E_v,
 without the hold (the files the README's tables cite) and with it (`run.sh` in this folder; the
-h = 8 walking default's runs in go1_walk_h8/).
+h = 8 walking default's runs in go1_walk_h8/, the 6 M h = 16 file's in go1_walk_h16_6m/).
 """
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[3]
 HERE = Path(__file__).resolve().parent
-H8 = "results/eval/go1_walk_h8_v6n_s1"  # the h = 8 walking default before this release
+H8 = "results/eval/go1_walk_h8_v6n_s1"  # the h = 8 walking default, two releases back
+H16_6M = "results/eval/go1_walk_h16_6m"  # the 6 M h = 16 walking default of the last release
 # (checkpoint, case) -> the committed run without the hold, and the one with it (run.sh).
 RUNS = {
     ("go1_walk", "seed0"): ("results/eval/go1_walk.json", f"{HERE}/go1_walk_seed0.json"),
@@ -27,6 +28,26 @@ RUNS = {
     ("go1_walk", "variant_seed1"): (
         "results/eval/go1_walk_variant10_seed1.json",
         f"{HERE}/go1_walk_variant_seed1.json",
+    ),
+    ("go1_walk_h16_6m", "seed0"): (
+        f"{H16_6M}/go1_walk.json",
+        f"{HERE}/go1_walk_h16_6m/go1_walk_seed0.json",
+    ),
+    ("go1_walk_h16_6m", "seed1"): (
+        f"{H16_6M}/go1_walk_seed1.json",
+        f"{HERE}/go1_walk_h16_6m/go1_walk_seed1.json",
+    ),
+    ("go1_walk_h16_6m", "seed2"): (
+        f"{H16_6M}/go1_walk_seed2.json",
+        f"{HERE}/go1_walk_h16_6m/go1_walk_seed2.json",
+    ),
+    ("go1_walk_h16_6m", "variant_seed0"): (
+        f"{H16_6M}/go1_walk_variant10.json",
+        f"{HERE}/go1_walk_h16_6m/go1_walk_variant_seed0.json",
+    ),
+    ("go1_walk_h16_6m", "variant_seed1"): (
+        f"{H16_6M}/go1_walk_variant10_seed1.json",
+        f"{HERE}/go1_walk_h16_6m/go1_walk_variant_seed1.json",
     ),
     ("go1_walk_h8", "seed0"): (
         f"{H8}/go1_walk.json",

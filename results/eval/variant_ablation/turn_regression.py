@@ -24,7 +24,12 @@ RUNS = {
         "results/eval/go1_walk_seed1.json",
         "results/eval/go1_walk_seed2.json",
     ),
-    "go1_walk_h8": (  # the h = 8 walking default before this release
+    "go1_walk_h16_6m": (  # the 6 M h = 16 walking default of the last release
+        "results/eval/go1_walk_h16_6m/go1_walk.json",
+        "results/eval/go1_walk_h16_6m/go1_walk_seed1.json",
+        "results/eval/go1_walk_h16_6m/go1_walk_seed2.json",
+    ),
+    "go1_walk_h8": (  # the h = 8 walking default, two releases back
         "results/eval/go1_walk_h8_v6n_s1/go1_walk.json",
         "results/eval/go1_walk_h8_v6n_s1/go1_walk_seed1.json",
         "results/eval/action_noise/walk_v6n_6m_trainseed1_seed2.json",
