@@ -4,8 +4,8 @@
 
 Counts every `diffuseloco eval` JSON under results/ whose `checkpoint_id` is the file's (the id the
 server reports), so a README's "N of N trials stable" is a count, not a sum kept by hand. A run
-repeated under another file name (the same suite, goals, seed, description, hold and transport:
-in process, the same trials) is counted once. Older files that predate `checkpoint_id` are not
+repeated under another file name (the same suite, goals, seed, description, hold, transport and
+drawn dynamics: in process, the same trials) is counted once. Older files that predate `checkpoint_id` are not
 counted.
 """
 
@@ -38,8 +38,16 @@ def tally(checkpoint_id: str, root: Path) -> tuple[Counter[str], Counter[str]]:
             run.get("seed"),
             run.get("model"),
             run.get("heading_gain"),
-            tuple(
-                (r.get("name"), str(r.get("goal")), len(r.get("per_trial", []))) for r in results
+            json.dumps(run.get("dynamics"), sort_keys=True),
+            # Each trial's drawn dynamics tell apart runs whose files predate the "dynamics"
+            # record (a --push run draws kicks, a --friction run its friction).
+            json.dumps(
+                [
+                    [r.get("name"), r.get("goal")]
+                    + [t.get("dynamics") for t in r.get("per_trial", [])]
+                    for r in results
+                ],
+                sort_keys=True,
             ),
         )
         if key in seen:

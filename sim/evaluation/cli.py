@@ -287,6 +287,13 @@ def _write_json(
         "seed": args.seed,
         "model": args.model or None,
         "heading_gain": args.heading_gain,
+        # The conditions that change the trials' dynamics draw (sim.evaluation.suites.trial_dynamics).
+        "dynamics": {
+            "nominal": args.nominal,
+            "friction": args.friction,
+            "payload": args.payload,
+            "push": args.push,
+        },
         "results": results,
     }
     if served_info:

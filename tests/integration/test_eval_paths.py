@@ -29,3 +29,5 @@ def test_served_and_in_process_trajectories_are_identical(tmp_path) -> None:
     assert served["via"] == "zenoh" and served["served"]["requests"] > 10
     assert served["served"]["checkpoint_ids"] == [local["checkpoint_id"]]
     assert local["checkpoint_id"] == checkpoint_id_of(ckpt.read_bytes())
+    # The file records the conditions its dynamics were drawn under (no --push etc. here).
+    assert local["dynamics"] == {"nominal": False, "friction": None, "payload": None, "push": False}

@@ -8,9 +8,16 @@ from pathlib import Path
 from scripts.trials_by_checkpoint import tally
 
 
-def _run(path: Path, checkpoint_id: str, seed: int, fell: list[bool], model: str | None = None):
+def _run(
+    path: Path,
+    checkpoint_id: str,
+    seed: int,
+    fell: list[bool],
+    model: str | None = None,
+    kick_interval: float = 0.0,
+) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    trials = [{"fell": f} for f in fell]
+    trials = [{"fell": f, "dynamics": {"kick_interval": kick_interval}} for f in fell]
     run = {
         "checkpoint_id": checkpoint_id,
         "via": "in-process",
@@ -28,9 +35,10 @@ def test_counts_trials_and_falls_of_one_checkpoint_once_per_run(tmp_path: Path) 
     _run(tmp_path / "eval/copy/a_again.json", "abc", 0, [False, True, False])  # the same run
     _run(tmp_path / "eval/b.json", "abc", 1, [False, False])
     _run(tmp_path / "eval/variant.json", "abc", 1, [True], model="other.xml")
+    _run(tmp_path / "eval/push.json", "abc", 0, [False] * 3, kick_interval=3.0)  # --push, same seed
     _run(tmp_path / "eval/other.json", "xyz", 0, [False] * 5)  # another checkpoint
     (tmp_path / "eval/not_an_eval.json").write_text("[1, 2]")
     (tmp_path / "eval/broken.json").write_text("{")
     trials, falls = tally("abc", tmp_path)
-    assert sum(trials.values()) == 6 and sum(falls.values()) == 2
-    assert trials["eval"] == 6 and "eval/copy" not in trials
+    assert sum(trials.values()) == 9 and sum(falls.values()) == 2
+    assert trials["eval"] == 9 and "eval/copy" not in trials
