@@ -14,19 +14,20 @@ dl=.venv/bin/diffuseloco
 what=${1:-all}
 variant=sim/assets/go1_variant_damped_soft.xml
 mkdir -p results/eval
+names=" ${NAMES:-go1_walk go1_multiskill} "
 if [[ $what == export || $what == all ]]; then
-  if [[ " ${NAMES:-go1_walk} " == *" go1_walk "* ]]; then
+  if [[ $names == *" go1_walk "* ]]; then
     $dl export runs/go1_walk --out checkpoints/go1_walk.onnx
     $dl export checkpoints/go1_walk.onnx --weights int8 --out checkpoints/go1_walk_int8.onnx
     $dl export runs/go1_walk --sampler ddim --steps 5 --out checkpoints/go1_walk_ddim5.onnx
     cp runs/go1_walk/loss_curve.png checkpoints/go1_walk_loss_curve.png
   fi
-  if [[ " ${NAMES:-go1_multiskill} " == *" go1_multiskill "* ]]; then
+  if [[ $names == *" go1_multiskill "* ]]; then
     $dl export runs/go1_multiskill --out checkpoints/go1_multiskill.onnx
     cp runs/go1_multiskill/loss_curve.png checkpoints/go1_multiskill_loss_curve.png
   fi
 fi
-for name in ${NAMES:-go1_walk go1_multiskill}; do
+for name in $names; do
   ckpt=checkpoints/$name.onnx
   if [[ $what == paper || $what == all ]]; then
     for seed in ${SEEDS:-0 1 2}; do  # seed 0 -> NAME.json, seed S -> NAME_seedS.json
