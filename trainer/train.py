@@ -217,6 +217,13 @@ def train(
                 f"`config` model must match the run being resumed in {out}. "
                 f"Got {mc}, the run has {saved.model}."
             )
+        # A run resumed on other data would silently mix two datasets under one normalizer.
+        saved_data = ckpt.get("dataset_info", {}).get("fingerprint")
+        if saved_data is not None and saved_data != dataset.fingerprint:
+            raise ValueError(
+                f"`data` must be the dataset of the run being resumed in {out}: its fingerprint "
+                f"is {saved_data}, the given data's is {dataset.fingerprint}."
+            )
         policy.load_state_dict(ckpt["model"])
         ema.model.load_state_dict(ckpt["ema"])
         optimizer.load_state_dict(ckpt["optimizer"])

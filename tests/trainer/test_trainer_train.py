@@ -74,6 +74,19 @@ def test_resume_refuses_a_different_model(synthetic_zarr, tmp_path) -> None:
         train(synthetic_zarr, other, tmp_path, progress=False)
 
 
+def test_resume_refuses_other_data(synthetic_zarr, tmp_path) -> None:
+    import zarr
+
+    from tests.support.datasets import synthetic_episodes, write_replay_zarr
+
+    train(synthetic_zarr, _tiny(2), tmp_path / "run", progress=False)
+    other = write_replay_zarr(tmp_path / "other.zarr", synthetic_episodes(seed=1))
+    zarr.open_group(str(other), mode="r+").attrs["fingerprint"] = "another-dataset"
+    with pytest.raises(ValueError, match="fingerprint is synthetic-test.*another-dataset"):
+        train(other, _tiny(4), tmp_path / "run", progress=False)
+    assert load_run(tmp_path / "run").step == 2  # the refused resume wrote nothing
+
+
 def test_load_run_gives_a_sampling_policy(synthetic_zarr, tmp_path) -> None:
     train(synthetic_zarr, _tiny(3), tmp_path, progress=False)
     run = load_run(tmp_path)

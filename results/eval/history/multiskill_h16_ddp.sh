@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# Does a longer budget help go1_multiskill, as it helped the h = 16 walk (6 M -> 12 M)? The
+# 8 M file's recipe (multiskill_h16_4m.sh / _8m.sh: go1_skills_v6n, small, h = 16, training seed
+# SEED) trained to 8 M on this machine in one cosine, then resumed in a copy of its run to M
+# million samples (the cosine LR restarts where the longer schedule is at 8 M), judged like the
+# shipped file: paper suite on eval seeds 0-2, the second description (seeds 0 and 1, no hold)
+# and the start census.
+# Both ranks of a 2-process data-parallel run (torchrun, gloo, one thread each) use the two cores;
+# 128 windows per rank keep the recipe's 256 per optimizer step, so the step count, LR schedule
+# and EMA match the one-process recipe (each rank draws its own shard of every epoch's order).
+# RANKS=1 trains (or resumes) in one process instead, leaving a core for evaluations.
+#   bash results/eval/history/multiskill_h16_ddp.sh train8 [SEED]      8 M in runs/multiskill_h16_sSEED_ddp
+#   bash results/eval/history/multiskill_h16_ddp.sh resume M [SEED]    copy, then resume to M million
+#   bash results/eval/history/multiskill_h16_ddp.sh judge M [SEED]     M = 8 judges the 8 M run
+set -euo pipefail
+cd "$(dirname "$0")/../../.."
+export OMP_NUM_THREADS=1
+r=results/eval/history
+dl=.venv/bin/diffuseloco
+variant=sim/assets/go1_variant_damped_soft.xml
+what=${1:?train8, resume M or judge M}
+if [[ $what == train8 ]]; then m=8 seed=${2:-0}; else m=${2:?budget in millions} seed=${3:-0}; fi
+base=runs/multiskill_h16_s${seed}_ddp
+[ -d data/go1_skills_v6n.zarr ] || $dl collect --out data/go1_skills_v6n.zarr \
+    --episode-time 5,15 --transitions 2000000 --workers 2 --seed 0 --action-noise 0.5
+recipe="--data data/go1_skills_v6n.zarr --config small --history 16 --lr 1e-3 --prediction sample
+  --dropout 0 --start-ticks 3 --start-repeats 60 --num-threads 1 --batch-size 128 --seed $seed
+  --no-progress"
+
+train() {  # RUN SAMPLES; RANKS=1: one process on one core, 256 windows a step as well
+  if [[ ${RANKS:-2} == 1 ]]; then
+    $dl train --out "$1" --samples "$2" $recipe --batch-size 256
+  else
+    .venv/bin/torchrun --standalone --nproc_per_node 2 -m diffuseloco_cli.main train --out "$1" \
+        --samples "$2" $recipe
+  fi
+}
+
+judge() {  # ONNX TAG
+  for s in 0 1 2; do
+    [ -f $r/${2}_seed$s.json ] || $dl eval --policy checkpoint:$1 --suite paper --trials 10 \
+        --seed $s --json $r/${2}_seed$s.json > $r/${2}_seed$s.md
+  done
+  for s in 0 1; do
+    [ -f $r/${2}_variant10_seed$s.json ] || $dl eval --policy checkpoint:$1 --suite paper \
+        --trials 10 --seed $s --model $variant --json $r/${2}_variant10_seed$s.json \
+        > $r/${2}_variant10_seed$s.md
+  done
+  $dl diagnose modes $1 --experts trot,pace,bound,pronk --resets 6 --draws 30 \
+      --json $r/${2}_modes.json --plot $r/${2}_modes.png
+}
+
+run=$base$([[ $m == 8 ]] || echo _${m}m)
+tag=multiskill_h16_${m}m_s${seed}_ddp
+case $what in
+  train8) train $run 8000000 ;;
+  resume) [ -d $run ] || cp -r $base $run
+    train $run ${m}000000 ;;  # resumes at 8 M
+  judge) judge $run/$tag.onnx $tag ;;
+  *) echo "unknown step $what" >&2; exit 2 ;;
+esac
+[[ $what == judge ]] || $dl export $run --out $run/$tag.onnx
