@@ -12,13 +12,14 @@
 #   bash results/eval/history/multiskill_h16_ddp.sh train8 [SEED]      8 M in runs/multiskill_h16_sSEED_ddp
 #   bash results/eval/history/multiskill_h16_ddp.sh resume M [SEED]    copy, then resume to M million
 #   bash results/eval/history/multiskill_h16_ddp.sh judge M [SEED]     M = 8 judges the 8 M run
+#   bash results/eval/history/multiskill_h16_ddp.sh heldout M [SEED]   eval seeds 3-4, starts into 0.7 m/s
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 export OMP_NUM_THREADS=1
 r=results/eval/history
 dl=.venv/bin/diffuseloco
 variant=sim/assets/go1_variant_damped_soft.xml
-what=${1:?train8, resume M or judge M}
+what=${1:?train8, resume M, judge M or heldout M}
 if [[ $what == train8 ]]; then m=8 seed=${2:-0}; else m=${2:?budget in millions} seed=${3:-0}; fi
 base=runs/multiskill_h16_s${seed}_ddp
 [ -d data/go1_skills_v6n.zarr ] || $dl collect --out data/go1_skills_v6n.zarr \
@@ -57,6 +58,12 @@ case $what in
   resume) [ -d $run ] || cp -r $base $run
     train $run ${m}000000 ;;  # resumes at 8 M
   judge) judge $run/$tag.onnx $tag ;;
+  heldout) for s in 3 4; do  # the eval seeds of no other table, and 40 starts into 0.7 m/s on each
+      $dl eval --policy checkpoint:$run/$tag.onnx --suite paper --trials 10 --seed $s \
+          --json $r/${tag}_seed$s.json > $r/${tag}_seed$s.md
+      $dl eval --policy checkpoint:$run/$tag.onnx --goal 0.7,0,0.27 --trials 40 --seed $s \
+          --json $r/${tag}_start_forward_0.7_seed$s.json > $r/${tag}_start_forward_0.7_seed$s.md
+    done ;;
   *) echo "unknown step $what" >&2; exit 2 ;;
 esac
-[[ $what == judge ]] || $dl export $run --out $run/$tag.onnx
+[[ $what == judge || $what == heldout ]] || $dl export $run --out $run/$tag.onnx
