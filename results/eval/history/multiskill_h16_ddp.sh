@@ -25,12 +25,12 @@ base=runs/multiskill_h16_s${seed}_ddp
 [ -d data/go1_skills_v6n.zarr ] || $dl collect --out data/go1_skills_v6n.zarr \
     --episode-time 5,15 --transitions 2000000 --workers 2 --seed 0 --action-noise 0.5
 recipe="--data data/go1_skills_v6n.zarr --config small --history 16 --lr 1e-3 --prediction sample
-  --dropout 0 --start-ticks 3 --start-repeats 60 --num-threads 1 --batch-size 128 --seed $seed
-  --no-progress"
+  --dropout 0 --start-ticks 3 --start-repeats 60 --num-threads 1 --seed $seed --no-progress
+  --batch-size $((256 / ${RANKS:-2}))"
 
-train() {  # RUN SAMPLES; RANKS=1: one process on one core, 256 windows a step as well
+train() {  # RUN SAMPLES
   if [[ ${RANKS:-2} == 1 ]]; then
-    $dl train --out "$1" --samples "$2" $recipe --batch-size 256
+    $dl train --out "$1" --samples "$2" $recipe
   else
     .venv/bin/torchrun --standalone --nproc_per_node 2 -m diffuseloco_cli.main train --out "$1" \
         --samples "$2" $recipe
