@@ -11,8 +11,10 @@
 # RANKS=1 trains (or resumes) in one process instead, leaving a core for evaluations.
 #   bash results/eval/history/multiskill_h16_ddp.sh train8 [SEED]      8 M in runs/multiskill_h16_sSEED_ddp
 #   bash results/eval/history/multiskill_h16_ddp.sh resume M [SEED]    copy, then resume to M million
-#   bash results/eval/history/multiskill_h16_ddp.sh judge M [SEED]     M = 8 judges the 8 M run
-#   bash results/eval/history/multiskill_h16_ddp.sh heldout M [SEED]   eval seeds 3-4, starts into 0.7 m/s
+#     FROM=12 resumes a copy of the 12 M run instead of the 8 M one (the default)
+#   bash results/eval/history/multiskill_h16_ddp.sh cosine M [SEED]    M million in one cosine, no resume
+#   bash results/eval/history/multiskill_h16_ddp.sh judge M [SEED] [cosine]    M = 8 judges the 8 M run
+#   bash results/eval/history/multiskill_h16_ddp.sh heldout M [SEED] [cosine]  eval seeds 3-4, starts into 0.7
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 export OMP_NUM_THREADS=1
@@ -53,10 +55,16 @@ judge() {  # ONNX TAG
 
 run=$base$([[ $m == 8 ]] || echo _${m}m)
 tag=multiskill_h16_${m}m_s${seed}_ddp
+if [[ $what == cosine || ${4:-} == cosine ]]; then
+  run=runs/multiskill_h16_s${seed}_${m}m_cosine
+  tag=multiskill_h16_${m}m_s${seed}_cosine
+fi
 case $what in
   train8) train $run 8000000 ;;
-  resume) [ -d $run ] || cp -r $base $run
-    train $run ${m}000000 ;;  # resumes at 8 M
+  cosine) train $run ${m}000000 ;;
+  resume) from=$base$([[ ${FROM:-8} == 8 ]] || echo _${FROM}m)
+    [ -d $run ] || cp -r $from $run
+    train $run ${m}000000 ;;  # resumes where the copied run stopped
   judge) judge $run/$tag.onnx $tag ;;
   heldout) for s in 3 4; do  # the eval seeds of no other table, and 40 starts into 0.7 m/s on each
       $dl eval --policy checkpoint:$run/$tag.onnx --suite paper --trials 10 --seed $s \
