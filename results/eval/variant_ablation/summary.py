@@ -46,10 +46,15 @@ def main() -> None:
             EVAL / "go1_walk_h8_v6n_s1",
             EVAL / "go1_walk_h8_v6n_s1/go1_walk_variant10.json",
         ),
-        ("go1_multiskill", EVAL, EVAL / "history/multiskill_h16_8m_s0_variant10.json"),
+        ("go1_multiskill", EVAL, EVAL / "go1_multiskill_variant10.json"),
+        (
+            "go1_multiskill_h16_8m",
+            EVAL / "go1_multiskill_h16_8m",
+            EVAL / "history/multiskill_h16_8m_s0_variant10.json",
+        ),
     ):
-        # the earlier walking files' runs keep the shipped names in their folders
-        stem = "go1_walk" if name.startswith("go1_walk") else name
+        # the earlier files' runs keep the shipped names in their folders
+        stem = "go1_walk" if name.startswith("go1_walk") else "go1_multiskill"
         print(line(f"{name} full variant, 10 trials", turn_trials(variant10)))
         print(line(f"{name} nominal, eval seed 0", turn_trials(folder / f"{stem}.json")))
         nominal = turn_trials(folder / f"{stem}.json") + turn_trials(folder / f"{stem}_seed1.json")
