@@ -1,0 +1,43 @@
+"""scripts/multiskill_criteria.py: which eval cells miss the four-skill targets."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from scripts.multiskill_criteria import cell_misses, tally
+
+
+def _trial(gait: str, share: float = 1.0, fell: bool = False) -> dict:
+    rest = {"trot": 1.0 - share} if gait != "trot" and share < 1.0 else {}
+    return {"fell": fell, "gait_share": {gait: share, **rest}}
+
+
+def _result(trials: list[dict], ev: float = 10.0, vx: float = 0.5, yaw: float = 0.0) -> dict:
+    goal = {"vx": vx, "yaw_rate": yaw, "height": 0.27}
+    return {"name": "g", "goal": goal, "ev_pct_mean": ev, "per_trial": trials}
+
+
+def test_a_forward_cell_with_two_gaits_each_leading_two_trials_meets_the_targets() -> None:
+    trials = [_trial("trot")] * 8 + [_trial("pace")] * 2
+    assert cell_misses(_result(trials), other_description=False) == []
+
+
+def test_each_target_is_missed_on_its_own() -> None:
+    one_gait = [_trial("trot")] * 9 + [_trial("pace")]
+    assert cell_misses(_result(one_gait), False) == ["gaits trot 9, pace 1"]
+    assert cell_misses(_result(one_gait, yaw=0.3), False) == []  # turns need no second gait
+    mixed = [_trial("trot")] * 5 + [_trial("pace")] * 4 + [_trial("bound", share=0.6)]
+    assert cell_misses(_result(mixed), False) == ["1 under 90% in one gait"]
+    fell = [_trial("trot")] * 5 + [_trial("pace")] * 4 + [_trial("pace", fell=True)]
+    assert cell_misses(_result(fell, ev=20.5), False) == ["1 fell", "E_v 20.5"]
+
+
+def test_another_description_counts_only_falls_and_tracking(tmp_path: Path) -> None:
+    one_gait_impure = [_trial("bound", share=0.5)] * 10
+    assert cell_misses(_result(one_gait_impure), other_description=True) == []
+    run = {"model": "other.xml", "results": [_result(one_gait_impure, ev=25.0)]}
+    (tmp_path / "variant.json").write_text(json.dumps(run))
+    result = tally([tmp_path / "variant.json"])
+    assert (result.cells, result.trials, result.falls) == (1, 10, 0)
+    assert result.missed == ["variant g: E_v 25.0"]
