@@ -4,8 +4,8 @@
 
 One row per checkpoint and case: stable trials, the worst goal's E_v, and the two turns' E_v,
 without the hold (the files the README's tables cite) and with it (`run.sh` in this folder; the
-h = 8 walking default's runs in go1_walk_h8/, the 6 M h = 16 file's in go1_walk_h16_6m/, the 8 M
-four-gait file's in go1_multiskill_h16_8m/).
+h = 8 walking default's runs in go1_walk_h8/, the 6 M h = 16 file's in go1_walk_h16_6m/, the 16 M
+four-gait file's in go1_multiskill_h16_16m/).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[3]
 HERE = Path(__file__).resolve().parent
 H8 = "results/eval/go1_walk_h8_v6n_s1"  # the h = 8 walking default, two releases back
 H16_6M = "results/eval/go1_walk_h16_6m"  # the 6 M h = 16 walking default of the last release
-MS_8M = "results/eval/go1_multiskill_h16_8m"  # the 8 M four-gait file of the last release
+MS_16M = "results/eval/go1_multiskill_h16_16m"  # the 16 M four-gait file shipped before
 # (checkpoint, case) -> the committed run without the hold, and the one with it (run.sh).
 RUNS = {
     ("go1_walk", "seed0"): ("results/eval/go1_walk.json", f"{HERE}/go1_walk_seed0.json"),
@@ -91,25 +91,25 @@ RUNS = {
         "results/eval/go1_multiskill_variant10_seed1.json",
         f"{HERE}/go1_multiskill_variant_seed1.json",
     ),
-    ("go1_multiskill_h16_8m", "seed0"): (
-        f"{MS_8M}/go1_multiskill.json",
-        f"{HERE}/go1_multiskill_h16_8m/go1_multiskill_seed0.json",
+    ("go1_multiskill_h16_16m", "seed0"): (
+        f"{MS_16M}/go1_multiskill.json",
+        f"{HERE}/go1_multiskill_h16_16m/go1_multiskill_seed0.json",
     ),
-    ("go1_multiskill_h16_8m", "seed1"): (
-        f"{MS_8M}/go1_multiskill_seed1.json",
-        f"{HERE}/go1_multiskill_h16_8m/go1_multiskill_seed1.json",
+    ("go1_multiskill_h16_16m", "seed1"): (
+        f"{MS_16M}/go1_multiskill_seed1.json",
+        f"{HERE}/go1_multiskill_h16_16m/go1_multiskill_seed1.json",
     ),
-    ("go1_multiskill_h16_8m", "seed2"): (
-        f"{MS_8M}/go1_multiskill_seed2.json",
-        f"{HERE}/go1_multiskill_h16_8m/go1_multiskill_seed2.json",
+    ("go1_multiskill_h16_16m", "seed2"): (
+        f"{MS_16M}/go1_multiskill_seed2.json",
+        f"{HERE}/go1_multiskill_h16_16m/go1_multiskill_seed2.json",
     ),
-    ("go1_multiskill_h16_8m", "variant_seed0"): (
-        "results/eval/history/multiskill_h16_8m_s0_variant10.json",
-        f"{HERE}/go1_multiskill_h16_8m/go1_multiskill_variant_seed0.json",
+    ("go1_multiskill_h16_16m", "variant_seed0"): (
+        f"{MS_16M}/go1_multiskill_variant10.json",
+        f"{HERE}/go1_multiskill_h16_16m/go1_multiskill_variant_seed0.json",
     ),
-    ("go1_multiskill_h16_8m", "variant_seed1"): (
-        f"{MS_8M}/go1_multiskill_variant10_seed1.json",
-        f"{HERE}/go1_multiskill_h16_8m/go1_multiskill_variant_seed1.json",
+    ("go1_multiskill_h16_16m", "variant_seed1"): (
+        f"{MS_16M}/go1_multiskill_variant10_seed1.json",
+        f"{HERE}/go1_multiskill_h16_16m/go1_multiskill_variant_seed1.json",
     ),
 }
 

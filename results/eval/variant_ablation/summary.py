@@ -48,9 +48,9 @@ def main() -> None:
         ),
         ("go1_multiskill", EVAL, EVAL / "go1_multiskill_variant10.json"),
         (
-            "go1_multiskill_h16_8m",
-            EVAL / "go1_multiskill_h16_8m",
-            EVAL / "history/multiskill_h16_8m_s0_variant10.json",
+            "go1_multiskill_h16_16m",
+            EVAL / "go1_multiskill_h16_16m",
+            EVAL / "go1_multiskill_h16_16m/go1_multiskill_variant10.json",
         ),
     ):
         # the earlier files' runs keep the shipped names in their folders

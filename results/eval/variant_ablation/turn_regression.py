@@ -39,10 +39,10 @@ RUNS = {
         "results/eval/go1_multiskill_seed1.json",
         "results/eval/go1_multiskill_seed2.json",
     ),
-    "go1_multiskill_h16_8m": (  # the 8 M four-gait file of the last release
-        "results/eval/go1_multiskill_h16_8m/go1_multiskill.json",
-        "results/eval/go1_multiskill_h16_8m/go1_multiskill_seed1.json",
-        "results/eval/go1_multiskill_h16_8m/go1_multiskill_seed2.json",
+    "go1_multiskill_h16_16m": (  # the 16 M four-gait file shipped before
+        "results/eval/go1_multiskill_h16_16m/go1_multiskill.json",
+        "results/eval/go1_multiskill_h16_16m/go1_multiskill_seed1.json",
+        "results/eval/go1_multiskill_h16_16m/go1_multiskill_seed2.json",
     ),
 }
 
