@@ -7,6 +7,8 @@ An in-process eval draws each call's noise from the call's sequence number, whic
 call of the run (one per tick, plus tick 0's bootstrap), so trial k's draws start after the calls of
 every trial before it; the JSON's trial durations give that count. Prints whether the trial falls,
 and when, with the hold off and on: a fall before the hold's settle time is the policy's own.
+Paper-suite and goal-schedule (`--suite transitions`) runs, in process; GOAL is a goal's or a
+schedule's name.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from server.engine import checkpoint_id_of
 from server.engine_policy import EnginePolicy
 from sim.evaluation.cli import make_env
 from sim.evaluation.rollout import heading_hold_for, rollout
-from sim.evaluation.suites import SUITES, trial_dynamics
+from sim.evaluation.suites import SCHEDULES, SUITES, trial_dynamics
 
 
 def main() -> None:
@@ -34,8 +36,8 @@ def main() -> None:
     )
     args = parser.parse_args()
     run = json.loads(Path(args.json).read_text())
-    if run["suite"] != "paper" or run["via"] != "inprocess":
-        raise SystemExit("only in-process paper-suite runs can be replayed")
+    if run["suite"] not in ("paper", "transitions") or run["via"] != "inprocess":
+        raise SystemExit("only in-process paper-suite and transitions runs can be replayed")
     names = [r["name"] for r in run["results"]]
     gi = names.index(args.goal)
     env = make_env(run["model"] or "")
@@ -54,13 +56,21 @@ def main() -> None:
     for gain in (0.0, run.get("heading_gain") or 1.0):
         policy = EnginePolicy.from_path(path)
         policy.seq = calls  # the run's call count before this trial: the same noise draws
-        dyn = trial_dynamics(run["seed"], gi, args.trial)
+        # The draws and trial seeds of sim.evaluation.cli (paper) and .transitions (schedules).
+        if run["suite"] == "paper":
+            goal = np.array(SUITES["paper"][gi].goal)
+            dyn = trial_dynamics(run["seed"], gi, args.trial)
+            trial_seed = run["seed"] * 1000 + gi * 100 + args.trial
+        else:
+            goal = SCHEDULES["transitions"][gi]
+            dyn = trial_dynamics(run["seed"], 100 + gi, args.trial)
+            trial_seed = run["seed"] * 1000 + 500 + gi * 100 + args.trial
         trial = rollout(
             env,
             policy,
-            np.array(SUITES["paper"][gi].goal),
+            goal,
             dyn,
-            seed=run["seed"] * 1000 + gi * 100 + args.trial,
+            seed=trial_seed,
             heading_hold=heading_hold_for(policy, gain, control_dt),
         )
         print(f"heading gain {gain}: fell {trial.fell}, {trial.duration:.2f} s")
