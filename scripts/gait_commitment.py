@@ -22,10 +22,10 @@ import numpy as np
 
 from diffuseloco_cli.wiring import register_components
 from sim.evaluation.cli import make_env
-from sim.evaluation.metrics import classify_gait, gait_share
+from sim.evaluation.metrics import dominant_gait, gait_share, window_gaits
 from sim.evaluation.policies import resolve_policy
 from sim.evaluation.rollout import rollout
-from sim.evaluation.suites import trial_dynamics
+from sim.evaluation.suites import trial_dynamics, trial_seed
 
 EARLY_END = 3.0  # s: where the eval's gait shares start
 WINDOW = 1.0  # s
@@ -33,19 +33,9 @@ HOP = 0.5  # s
 
 
 def early_gaits(time: np.ndarray, contacts: np.ndarray) -> list[str]:
-    """The gait of each `WINDOW`-s window starting every `HOP` s before `EARLY_END`."""
-    gaits = []
-    start = 0.0
-    while start + WINDOW <= min(EARLY_END, time[-1] + 1e-9):
-        sel = (time > start) & (time <= start + WINDOW)
-        gaits.append(classify_gait(contacts[sel]))
-        start += HOP
-    return gaits
-
-
-def dominant(time: np.ndarray, contacts: np.ndarray) -> str:
-    shares = gait_share(time, contacts)
-    return max(shares, key=shares.get) if shares else "none"
+    """The gait of each `WINDOW`-s window starting every `HOP` s that ends by `EARLY_END`."""
+    windows = round((EARLY_END - WINDOW) / HOP) + 1
+    return window_gaits(time, contacts, WINDOW, HOP)[:windows]
 
 
 def commitment(trials: list[dict]) -> dict:
@@ -79,19 +69,11 @@ def main() -> None:
     policy = resolve_policy(args.policy)
     trials = []
     for k in range(args.trials):
-        trial = rollout(
-            env,
-            policy,
-            goal,
-            trial_dynamics(args.seed, 0, k),
-            seed=args.seed * 1000 + k,
-            max_time=args.duration,
-        )
-        row = {
-            "fell": trial.fell,
-            "early": early_gaits(trial.time, trial.contacts),
-            "dominant": dominant(trial.time, trial.contacts),
-        }
+        # Goal index 0: what `eval --goal` runs.
+        dyn, env_seed = trial_dynamics(args.seed, 0, k), trial_seed(args.seed, 0, k)
+        trial = rollout(env, policy, goal, dyn, seed=env_seed, max_time=args.duration)
+        row = {"fell": trial.fell, "early": early_gaits(trial.time, trial.contacts)}
+        row["dominant"] = dominant_gait(gait_share(trial.time, trial.contacts))
         trials.append(row)
         print(f"trial {k:2d}: {' '.join(row['early']):40s} -> {row['dominant']}", flush=True)
     summary = commitment(trials)

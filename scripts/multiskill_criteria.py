@@ -16,7 +16,7 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-from scripts.results_table import dominant_gait
+from sim.evaluation.metrics import dominant_gait
 
 EV_LIMIT_PCT = 20.0
 PURITY = 0.9
@@ -48,7 +48,7 @@ def cell_misses(result: dict, other_description: bool) -> list[str]:
         reasons.append(f"{impure} under {PURITY:.0%} in one gait")
     goal = result["goal"]
     if goal["vx"] > 0 and goal["yaw_rate"] == 0:
-        counts = Counter(dominant_gait(t) for t in trials)
+        counts = Counter(dominant_gait(t["gait_share"]) for t in trials)
         leading = [g for g, n in counts.items() if n >= GAIT_SHARE * len(trials)]
         if len(leading) < MIN_GAITS:
             reasons.append("gaits " + ", ".join(f"{g} {n}" for g, n in counts.most_common()))

@@ -18,7 +18,7 @@ import numpy as np
 from server.engine_policy import resolve_checkpoint
 from sim.evaluation.cli import make_env
 from sim.evaluation.rollout import rollout
-from sim.evaluation.suites import SUITES, trial_dynamics
+from sim.evaluation.suites import SUITES, trial_dynamics, trial_seed
 
 LEG_LETTERS = ("A", "B", "C", "D")  # FR, FL, RR, RL
 
@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
         gi, k = (int(x) for x in item.split(":"))
         suite_goal = goals[gi]
         dynamics = trial_dynamics(args.seed, gi, k, False, None, None, False)
-        seed = args.seed * 1000 + gi * 100 + k
+        seed = trial_seed(args.seed, gi, k)
         trial = rollout(env, policy, np.array(suite_goal.goal), dynamics, seed, args.duration)
         ticks = [swing_pattern(c) for c in trial.contacts]
         print(f"{suite_goal.name} trial {k}: fell={trial.fell} after {trial.duration:.2f} s")

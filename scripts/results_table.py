@@ -13,16 +13,14 @@ import json
 from collections import Counter
 from pathlib import Path
 
-
-def dominant_gait(trial: dict) -> str:
-    return max(trial["gait_share"], key=trial["gait_share"].get) if trial["gait_share"] else "none"
+from sim.evaluation.metrics import dominant_gait
 
 
 def _cell(result: dict, gaits: bool = False) -> str:
     ev = result["ev_pct_mean"]
     cell = f"{result['stability_pct']:.0f} / {'—' if ev is None else f'{ev:.1f}'}"
     if gaits:  # dominant gait per trial of this goal, and the worst within-trial share of it
-        counts = Counter(dominant_gait(t) for t in result["per_trial"])
+        counts = Counter(dominant_gait(t["gait_share"]) for t in result["per_trial"])
         purity = min(
             (max(t["gait_share"].values()) for t in result["per_trial"] if t["gait_share"]),
             default=0.0,
@@ -33,7 +31,7 @@ def _cell(result: dict, gaits: bool = False) -> str:
 
 
 def _gaits(results: list[dict]) -> str:
-    dominant = Counter(dominant_gait(t) for r in results for t in r["per_trial"])
+    dominant = Counter(dominant_gait(t["gait_share"]) for r in results for t in r["per_trial"])
     return ", ".join(f"{g} {n}" for g, n in dominant.most_common())
 
 

@@ -61,7 +61,7 @@ def evaluate(
     from sim.evaluation import metrics
     from sim.evaluation.policies import resolve_policy
     from sim.evaluation.rollout import heading_hold_for, rollout
-    from sim.evaluation.suites import trial_dynamics
+    from sim.evaluation.suites import trial_dynamics, trial_seed
 
     env = make_env(model)
     policy = resolve_policy(policy_spec) if isinstance(policy_spec, str) else policy_spec
@@ -94,7 +94,7 @@ def evaluate(
                 policy,
                 goal,
                 dyn,
-                seed=seed * 1000 + gi * 100 + k,
+                seed=trial_seed(seed, gi, k),
                 max_time=duration,
                 on_step=_all_of(hooks),
                 heading_hold=hold,

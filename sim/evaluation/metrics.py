@@ -121,6 +121,29 @@ def classify_gait(contacts: np.ndarray, min_swing_share: float = 0.05) -> str:
     return max(scores, key=scores.get)
 
 
+def window_gaits(
+    time: np.ndarray, contacts: np.ndarray, window: float = 1.0, hop: float | None = None
+) -> list[str]:
+    """The gait of each whole `window`-second window from the first sample on, one starting every
+    `hop` seconds (default `window`: back to back); [] when the record is shorter than a window."""
+    time, contacts = np.asarray(time), np.asarray(contacts)
+    labels: list[str] = []
+    if len(time) == 0:
+        return labels
+    start = float(time[0])
+    while start + window <= float(time[-1]) + 1e-9:
+        sel = (time >= start) & (time < start + window)
+        labels.append(classify_gait(contacts[sel]))
+        start += window if hop is None else hop
+    return labels
+
+
+def dominant_gait(shares: dict[str, float]) -> str:
+    """The gait with the largest share (`gait_share`'s output); 'none' when nothing was classified
+    (a trial that fell before its steady part)."""
+    return max(shares, key=shares.get) if shares else "none"
+
+
 def gait_share(
     time: np.ndarray, contacts: np.ndarray, window: float = 1.0, steady_after: float = 3.0
 ) -> dict[str, float]:
@@ -130,13 +153,6 @@ def gait_share(
     t, c = time[mask], np.asarray(contacts)[mask]
     if len(t) == 0:
         return {}
-    labels = []
-    start = t[0]
-    while start + window <= t[-1] + 1e-9:
-        sel = (t >= start) & (t < start + window)
-        labels.append(classify_gait(c[sel]))
-        start += window
-    if not labels:
-        labels.append(classify_gait(c))
+    labels = window_gaits(t, c, window) or [classify_gait(c)]
     names, counts = np.unique(labels, return_counts=True)
     return {str(n): float(k / len(labels)) for n, k in zip(names, counts, strict=True)}

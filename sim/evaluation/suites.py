@@ -118,3 +118,24 @@ def trial_dynamics(
     if push:
         changes.update(kick_interval=PUSH_INTERVAL, kick_speed=PUSH_SPEED)
     return dyn.replace(**changes) if changes else dyn
+
+
+def trial_seed(seed: int, goal_index: int, trial: int) -> int:
+    """The env seed (kick timing, sensor noise) of trial `trial` of goal `goal_index` in a run at
+    `seed`; with `trial_dynamics` it names the trial, so a replay or probe reruns what eval ran."""
+    return seed * 1000 + goal_index * 100 + trial
+
+
+# A goal schedule draws its trials apart from the goals of the same index.
+SCHEDULE_DYNAMICS_OFFSET = 100
+SCHEDULE_SEED_OFFSET = 500
+
+
+def schedule_trial_dynamics(seed: int, schedule_index: int, trial: int) -> Dynamics:
+    """Each goal-schedule trial's own dynamics, reproducible from (seed, schedule index, trial)."""
+    return trial_dynamics(seed, SCHEDULE_DYNAMICS_OFFSET + schedule_index, trial)
+
+
+def schedule_trial_seed(seed: int, schedule_index: int, trial: int) -> int:
+    """The env seed of a goal-schedule trial (see `trial_seed`)."""
+    return trial_seed(seed, 0, trial) + SCHEDULE_SEED_OFFSET + schedule_index * 100

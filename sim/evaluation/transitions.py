@@ -60,18 +60,9 @@ def segment_metrics(trial: Trial, schedule: GoalSchedule, settle: float = SETTLE
                     abs(float(np.mean(measured[sel])) - goal[col]) / abs(goal[col]) * 100.0
                 )
             row["gait"] = metrics.classify_gait(trial.contacts[sel])
-            row["gait_windows"] = _window_gaits(trial.time[sel], trial.contacts[sel])
+            row["gait_windows"] = metrics.window_gaits(trial.time[sel], trial.contacts[sel])
         rows.append(row)
     return rows
-
-
-def _window_gaits(time: np.ndarray, contacts: np.ndarray, window: float = 1.0) -> list[str]:
-    labels, t0 = [], float(time[0]) if len(time) else 0.0
-    while len(time) and t0 + window <= float(time[-1]) + 1e-9:
-        sel = (time >= t0) & (time < t0 + window)
-        labels.append(metrics.classify_gait(contacts[sel]))
-        t0 += window
-    return labels
 
 
 def gait_switches(segments: list[dict]) -> dict[str, int]:
@@ -100,7 +91,7 @@ def evaluate_schedules(
     from sim.env import EnvConfig, Go1Env
     from sim.evaluation.policies import resolve_policy
     from sim.evaluation.rollout import heading_hold_for, rollout
-    from sim.evaluation.suites import trial_dynamics
+    from sim.evaluation.suites import schedule_trial_dynamics, schedule_trial_seed
 
     env = env or Go1Env(EnvConfig())
     policy = resolve_policy(policy) if isinstance(policy, str) else policy
@@ -109,13 +100,13 @@ def evaluate_schedules(
     for si, schedule in enumerate(schedules):
         per_trial = []
         for k in range(trials):
-            dyn = trial_dynamics(seed, 100 + si, k)
+            dyn = schedule_trial_dynamics(seed, si, k)
             trial = rollout(
                 env,
                 policy,
                 schedule,
                 dyn,
-                seed=seed * 1000 + 500 + si * 100 + k,
+                seed=schedule_trial_seed(seed, si, k),
                 heading_hold=hold,
             )
             segments = segment_metrics(trial, schedule)

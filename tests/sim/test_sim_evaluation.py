@@ -9,7 +9,13 @@ from sim.env import STAND_ACTION, Go1Env
 from sim.evaluation.cli import evaluate, markdown_table
 from sim.evaluation.policies import register_policy_resolver, resolve_policy
 from sim.evaluation.rollout import heading_hold_for, rollout
-from sim.evaluation.suites import SUITES, trial_dynamics
+from sim.evaluation.suites import (
+    SUITES,
+    schedule_trial_dynamics,
+    schedule_trial_seed,
+    trial_dynamics,
+    trial_seed,
+)
 from sim.randomization import Dynamics
 
 
@@ -88,6 +94,16 @@ def test_trial_dynamics_are_seeded() -> None:
     assert trial_dynamics(0, 1, 2) != trial_dynamics(0, 1, 3)
     assert trial_dynamics(0, 0, 0, push=True).kick_interval > 0
     assert trial_dynamics(0, 0, 0, friction=0.5).friction == 0.5
+
+
+def test_goal_and_schedule_trials_draw_apart() -> None:
+    # Five paper goals and three schedules, 10 trials each, on one eval seed: no env seed or
+    # dynamics draw is shared, so a schedule trial never replays a paper-suite trial.
+    goal_seeds = {trial_seed(3, g, k) for g in range(5) for k in range(10)}
+    schedule_seeds = {schedule_trial_seed(3, s, k) for s in range(3) for k in range(10)}
+    assert len(goal_seeds) == 50 and len(schedule_seeds) == 30
+    assert not goal_seeds & schedule_seeds
+    assert schedule_trial_dynamics(3, 0, 0) != trial_dynamics(3, 0, 0)
 
 
 def test_short_expert_evaluation() -> None:

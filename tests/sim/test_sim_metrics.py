@@ -43,3 +43,15 @@ def test_gait_classification(offsets, gait: str, duty: float) -> None:
 
 def test_standing_is_not_a_gait() -> None:
     assert metrics.classify_gait(np.ones((100, 4), dtype=bool)) == "stand"
+
+
+def test_window_gaits_follow_a_gait_change_and_the_dominant_gait_is_the_larger_share() -> None:
+    t, trot = _pattern((0, 0.5, 0.5, 0), duty=0.6)
+    _, pace = _pattern((0, 0.5, 0, 0.5), duty=0.6)
+    half = len(t) // 2
+    contacts = np.concatenate([trot[:half], pace[half:]])
+    assert metrics.window_gaits(t, contacts) == ["trot"] * 3 + ["pace"] * 2  # 5 whole 1-s windows
+    assert len(metrics.window_gaits(t, contacts, hop=0.5)) == 10  # starts 0, 0.5, ..., 4.5 s
+    assert metrics.window_gaits(t[:10], contacts[:10]) == []  # shorter than a window
+    assert metrics.dominant_gait({"trot": 0.25, "pace": 0.75}) == "pace"
+    assert metrics.dominant_gait({}) == "none"

@@ -23,7 +23,14 @@ from server.engine import checkpoint_id_of
 from server.engine_policy import EnginePolicy
 from sim.evaluation.cli import make_env
 from sim.evaluation.rollout import heading_hold_for, rollout
-from sim.evaluation.suites import SCHEDULES, SUITES, trial_dynamics
+from sim.evaluation.suites import (
+    SCHEDULES,
+    SUITES,
+    schedule_trial_dynamics,
+    schedule_trial_seed,
+    trial_dynamics,
+    trial_seed,
+)
 
 
 def main() -> None:
@@ -56,21 +63,20 @@ def main() -> None:
     for gain in (0.0, run.get("heading_gain") or 1.0):
         policy = EnginePolicy.from_path(path)
         policy.seq = calls  # the run's call count before this trial: the same noise draws
-        # The draws and trial seeds of sim.evaluation.cli (paper) and .transitions (schedules).
         if run["suite"] == "paper":
             goal = np.array(SUITES["paper"][gi].goal)
             dyn = trial_dynamics(run["seed"], gi, args.trial)
-            trial_seed = run["seed"] * 1000 + gi * 100 + args.trial
+            env_seed = trial_seed(run["seed"], gi, args.trial)
         else:
             goal = SCHEDULES["transitions"][gi]
-            dyn = trial_dynamics(run["seed"], 100 + gi, args.trial)
-            trial_seed = run["seed"] * 1000 + 500 + gi * 100 + args.trial
+            dyn = schedule_trial_dynamics(run["seed"], gi, args.trial)
+            env_seed = schedule_trial_seed(run["seed"], gi, args.trial)
         trial = rollout(
             env,
             policy,
             goal,
             dyn,
-            seed=trial_seed,
+            seed=env_seed,
             heading_hold=heading_hold_for(policy, gain, control_dt),
         )
         print(f"heading gain {gain}: fell {trial.fell}, {trial.duration:.2f} s")
