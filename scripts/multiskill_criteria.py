@@ -1,11 +1,15 @@
-"""Which cells of `diffuseloco eval` JSON files miss the four-skill targets (issue 17, items 3 and 8).
+"""Which cells of `diffuseloco eval` JSON files miss issue 17's targets (items 3, 4 and 8).
 
     .venv/bin/python -m scripts.multiskill_criteria results/eval/history/multiskill_h16_16m_s0_ddp_seed*.json
+    .venv/bin/python -m scripts.multiskill_criteria --walk results/eval/go1_walk*.json
 
-A cell (one goal of one file, 10 trials) on the Go1 description misses when a trial fell, its E_v
-is above 20 %, a trial spent under 90 % of its time in one gait, or, on a forward goal (vx > 0,
-no yaw), fewer than two gaits are each the dominant gait of at least 20 % of its trials. On another
-description (`--model`) only falls and E_v count, as item 8 asks. Prints each miss and the totals.
+A cell (one goal of one file, 10 trials) on the Go1 description misses the four-skill targets
+(item 3) when a trial fell, its E_v is above 20 %, a trial spent under 90 % of its time in one gait,
+or, on a forward goal (vx > 0, no yaw), fewer than two gaits are each the dominant gait of at least
+20 % of its trials. With `--walk` it misses the walking default's (item 4) when a trial fell, E_v is
+above 15 %, or on a forward goal trot or pace leads fewer than 20 % of the trials. On another
+description (`--model`) only falls and E_v above 20 % count, as item 8 asks. Prints each miss and
+the totals.
 """
 
 from __future__ import annotations
@@ -18,10 +22,22 @@ from pathlib import Path
 
 from sim.evaluation.metrics import dominant_gait
 
-EV_LIMIT_PCT = 20.0
-PURITY = 0.9
 GAIT_SHARE = 0.2
 MIN_GAITS = 2
+DESCRIPTION_EV_LIMIT_PCT = 20.0  # item 8, for both policies
+
+
+@dataclass(frozen=True)
+class Targets:
+    """One policy's targets on the Go1 description."""
+
+    ev_limit_pct: float
+    purity: float | None  # least share of a trial in its dominant gait, or no such target
+    gaits: tuple[str, ...] | None  # these gaits must each lead; None: any MIN_GAITS gaits
+
+
+MULTISKILL = Targets(ev_limit_pct=20.0, purity=0.9, gaits=None)  # item 3
+WALK = Targets(ev_limit_pct=15.0, purity=None, gaits=("trot", "pace"))  # item 4
 
 
 @dataclass(frozen=True)
@@ -32,30 +48,35 @@ class Tally:
     falls: int
 
 
-def cell_misses(result: dict, other_description: bool) -> list[str]:
+def cell_misses(result: dict, other_description: bool, targets: Targets = MULTISKILL) -> list[str]:
     """The targets one goal's result misses, as short reasons (empty when it meets them all)."""
     trials = result["per_trial"]
     reasons = []
     if any(t["fell"] for t in trials):
         reasons.append(f"{sum(t['fell'] for t in trials)} fell")
     ev = result["ev_pct_mean"]
-    if ev is None or ev > EV_LIMIT_PCT:
+    limit = DESCRIPTION_EV_LIMIT_PCT if other_description else targets.ev_limit_pct
+    if ev is None or ev > limit:
         reasons.append(f"E_v {ev if ev is None else round(ev, 1)}")
     if other_description:
         return reasons
-    impure = sum(max(t["gait_share"].values(), default=0.0) < PURITY for t in trials)
-    if impure:
-        reasons.append(f"{impure} under {PURITY:.0%} in one gait")
+    if targets.purity is not None:
+        impure = sum(max(t["gait_share"].values(), default=0.0) < targets.purity for t in trials)
+        if impure:
+            reasons.append(f"{impure} under {targets.purity:.0%} in one gait")
     goal = result["goal"]
     if goal["vx"] > 0 and goal["yaw_rate"] == 0:
         counts = Counter(dominant_gait(t["gait_share"]) for t in trials)
-        leading = [g for g, n in counts.items() if n >= GAIT_SHARE * len(trials)]
-        if len(leading) < MIN_GAITS:
+        leading = {g for g, n in counts.items() if n >= GAIT_SHARE * len(trials)}
+        enough = (
+            len(leading) >= MIN_GAITS if targets.gaits is None else leading >= set(targets.gaits)
+        )
+        if not enough:
             reasons.append("gaits " + ", ".join(f"{g} {n}" for g, n in counts.most_common()))
     return reasons
 
 
-def tally(paths: list[Path]) -> Tally:
+def tally(paths: list[Path], targets: Targets = MULTISKILL) -> Tally:
     cells, missed, trials, falls = 0, [], 0, 0
     for path in paths:
         run = json.loads(path.read_text())
@@ -63,7 +84,7 @@ def tally(paths: list[Path]) -> Tally:
             cells += 1
             trials += len(result["per_trial"])
             falls += sum(t["fell"] for t in result["per_trial"])
-            reasons = cell_misses(result, other_description=run.get("model") is not None)
+            reasons = cell_misses(result, run.get("model") is not None, targets)
             if reasons:
                 missed.append(f"{path.stem} {result['name']}: {'; '.join(reasons)}")
     return Tally(cells, missed, trials, falls)
@@ -72,8 +93,9 @@ def tally(paths: list[Path]) -> Tally:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("json", nargs="+", type=Path)
+    parser.add_argument("--walk", action="store_true", help="item 4's targets (trot and pace)")
     args = parser.parse_args()
-    result = tally(args.json)
+    result = tally(args.json, WALK if args.walk else MULTISKILL)
     print("\n".join(result.missed))
     print(
         f"{len(result.missed)} of {result.cells} cells missed; "

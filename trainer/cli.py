@@ -43,6 +43,11 @@ class TrainSettings(Settings):
         None, description="oversample windows whose target tick is <= this (leaving a stand)"
     )
     start_repeats: int | None = Field(None, description="extra copies per epoch of those windows")
+    start_expert_repeats: str | None = Field(
+        None,
+        description="per-expert extra copies of those windows instead, e.g. pace=150 "
+        "(by the expert acting at the target tick; the policy never sees it)",
+    )
     prediction: Literal["epsilon", "sample"] | None = Field(
         None, description="what the denoiser predicts (default: the config's, epsilon)"
     )
@@ -69,11 +74,31 @@ class TrainSettings(Settings):
             raise ValueError(f"`config` must be one of {config_names()}. Got {value!r}.")
         return value
 
+    @field_validator("start_expert_repeats")
+    @classmethod
+    def _expert_counts(cls, value: str | None) -> str | None:
+        if value is not None:
+            parse_expert_counts(value)
+        return value
+
     @model_validator(mode="after")
     def _one_budget(self) -> TrainSettings:
         if self.samples is not None and self.epochs is not None:
             raise ValueError("argument --epochs: not allowed with argument --samples")
         return self
+
+
+def parse_expert_counts(text: str) -> dict[str, int]:
+    """'pace=150,trot=60' -> {'pace': 150, 'trot': 60}; a clear error for anything else."""
+    counts: dict[str, int] = {}
+    for item in (part.strip() for part in text.split(",")):
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip() or not value.strip().isdigit():
+            raise ValueError(
+                f"expected EXPERT=COUNT[,EXPERT=COUNT...], e.g. pace=150. Got {text!r}."
+            )
+        counts[name.strip()] = int(value)
+    return counts
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -95,6 +120,8 @@ def _train(args: argparse.Namespace) -> int:
             overrides[name] = value
     if settings.action_quantile is not None:
         overrides["action_quantile"] = settings.action_quantile
+    if settings.start_expert_repeats:
+        overrides["start_expert_repeats"] = parse_expert_counts(settings.start_expert_repeats)
     cfg.train = dataclasses.replace(cfg.train, **overrides)
     model: dict = {}
     if settings.prediction is not None:

@@ -143,6 +143,10 @@ class TrainConfig:
     # in closed loop stays standing: a standing history then predicts standing again.
     start_ticks: int = 0
     start_repeats: int = 0
+    # {expert: extra copies} for those early windows whose target row that expert acted in,
+    # instead of start_repeats. The expert id only sets how often a window is drawn; the policy
+    # never sees it. Lets the start mixture be reweighted where one gait's starts are underused.
+    start_expert_repeats: dict[str, int] = field(default_factory=dict)
     # > 0: fit the action normalizer on these quantiles instead of min/max (see LinearNormalizer).
     action_quantile: float = 0.0
 
@@ -173,6 +177,21 @@ class TrainConfig:
                 f"`start_ticks` and `start_repeats` must be >= 0. Got {self.start_ticks!r}, "
                 f"{self.start_repeats!r}."
             )
+        self.start_expert_repeats = dict(self.start_expert_repeats)
+        if any(
+            not isinstance(k, str)
+            or not k
+            or isinstance(v, bool)
+            or not isinstance(v, int)
+            or v < 0
+            for k, v in self.start_expert_repeats.items()
+        ):
+            raise ValueError(
+                "`start_expert_repeats` must map expert names to ints >= 0. "
+                f"Got {self.start_expert_repeats!r}."
+            )
+        if self.start_expert_repeats and self.start_ticks == 0:
+            raise ValueError("`start_expert_repeats` needs `start_ticks` > 0.")
         if not 0.0 <= self.action_quantile < 0.5:
             raise ValueError(
                 f"`action_quantile` must lie in [0, 0.5). Got {self.action_quantile!r}."

@@ -45,6 +45,9 @@ class LocomotionDataset:
     episode_ends: np.ndarray  # (E,) int64, exclusive cumulative
     stand_action: np.ndarray  # (da,) float32, a_{-1}
     meta: DatasetAttrs = field(default_factory=DatasetAttrs)
+    # (N,) int32 index into meta.expert_names: who acted at each row. Never a policy input; only
+    # `WindowSampler`'s per-expert start weighting reads it.
+    expert_ids: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = self.states.shape[0]
@@ -63,6 +66,8 @@ class LocomotionDataset:
                 f"`stand_action` must have shape ({self.actions.shape[1]},). "
                 f"Got {self.stand_action.shape}."
             )
+        if self.expert_ids is not None and self.expert_ids.shape != (n,):
+            raise ValueError(f"`expert_ids` must have shape ({n},). Got {self.expert_ids.shape}.")
 
     @property
     def num_episodes(self) -> int:
@@ -107,6 +112,7 @@ def load_zarr(path: str | Path, experts: tuple[str, ...] | None = None) -> Locom
     states = store.array("state").astype(np.float32, copy=False)
     actions = store.array("action").astype(np.float32, copy=False)
     goals = store.array("goal").astype(np.float32, copy=False)
+    expert_ids = store.array("expert_id").astype(np.int32, copy=False)
     ends = store.episode_ends
     if meta.stand_action is not None:
         stand = np.asarray(meta.stand_action, dtype=np.float32)
@@ -132,6 +138,7 @@ def load_zarr(path: str | Path, experts: tuple[str, ...] | None = None) -> Locom
             [np.arange(s, e) for s, e in zip(starts[keep], ends[keep], strict=True)]
         )
         states, actions, goals = states[rows], actions[rows], goals[rows]
+        expert_ids = expert_ids[rows]
         ends = np.cumsum(ends[keep] - starts[keep]).astype(np.int64)
         per_expert = meta.expert_goal_ranges or {}
         goal_ranges = meta.goal_ranges
@@ -158,6 +165,7 @@ def load_zarr(path: str | Path, experts: tuple[str, ...] | None = None) -> Locom
         episode_ends=ends,
         stand_action=stand,
         meta=meta,
+        expert_ids=expert_ids,
     )
 
 
@@ -193,6 +201,20 @@ def ticks_since_restart(goals: np.ndarray, episode_starts: np.ndarray) -> np.nda
     return since
 
 
+def _expert_repeats(data: LocomotionDataset, by_name: dict[str, int] | None) -> dict[int, int]:
+    """{expert name: copies} as {index into data.expert_ids: copies}, checked against the data."""
+    if not by_name:
+        return {}
+    names = list(data.meta.expert_names or [])
+    unknown = sorted(set(by_name) - set(names))
+    if data.expert_ids is None or unknown:
+        raise ValueError(
+            f"`start_expert_repeats` names experts {sorted(by_name)}; the data holds {names}"
+            + (f" (not {unknown})." if unknown else " but no per-row expert ids.")
+        )
+    return {names.index(name): int(copies) for name, copies in by_name.items()}
+
+
 class WindowSampler:
     """Delayed-input windows over a set of episodes; batches are gathered in numpy, no workers."""
 
@@ -204,8 +226,11 @@ class WindowSampler:
         horizon: int,
         start_ticks: int = 0,
         start_repeats: int = 0,
+        start_expert_repeats: dict[str, int] | None = None,
     ) -> None:
-        """`start_repeats` extra copies of every window with t <= `start_ticks` (see TrainConfig)."""
+        """`start_repeats` extra copies of every window with t <= `start_ticks` (see TrainConfig);
+        `start_expert_repeats` {expert: copies} replaces that count for the early windows whose
+        target row that expert acted in."""
         self.history, self.horizon = history, horizon
         starts, ends = data.episode_starts[episodes], data.episode_ends[episodes]
         lengths = ends - starts
@@ -215,10 +240,13 @@ class WindowSampler:
         self._length = np.repeat(lengths, counts)  # (M,)
         offsets = np.cumsum(counts) - counts
         self._t = np.arange(int(counts.sum())) - np.repeat(offsets, counts) + 1  # (M,) local t
-        if start_repeats > 0 and start_ticks > 0:
+        if start_ticks > 0:
             since = ticks_since_restart(data.goals, data.episode_starts)
             early = np.flatnonzero(since[self._start + self._t] <= start_ticks)
-            extra = np.tile(early, start_repeats)
+            repeats = np.full(early.shape, start_repeats, dtype=np.int64)
+            for expert_id, copies in _expert_repeats(data, start_expert_repeats).items():
+                repeats[data.expert_ids[self._start[early] + self._t[early]] == expert_id] = copies
+            extra = np.repeat(early, repeats)
             self._start = np.concatenate([self._start, self._start[extra]])
             self._length = np.concatenate([self._length, self._length[extra]])
             self._t = np.concatenate([self._t, self._t[extra]])

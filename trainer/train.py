@@ -171,7 +171,13 @@ def train(
     dataset = data if isinstance(data, LocomotionDataset) else load_zarr(data, tc.experts)
     train_eps, val_eps = split_episodes(dataset.num_episodes, tc.val_fraction, tc.seed)
     train_s = WindowSampler(
-        dataset, train_eps, mc.history, mc.horizon, tc.start_ticks, tc.start_repeats
+        dataset,
+        train_eps,
+        mc.history,
+        mc.horizon,
+        tc.start_ticks,
+        tc.start_repeats,
+        tc.start_expert_repeats,
     )
     val_s = WindowSampler(dataset, val_eps, mc.history, mc.horizon)
     per_step = tc.batch_size * ctx.world

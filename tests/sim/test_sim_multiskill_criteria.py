@@ -41,3 +41,14 @@ def test_another_description_counts_only_falls_and_tracking(tmp_path: Path) -> N
     result = tally([tmp_path / "variant.json"])
     assert (result.cells, result.trials, result.falls) == (1, 10, 0)
     assert result.missed == ["variant g: E_v 25.0"]
+
+
+def test_walk_targets_ask_for_trot_and_pace_and_tighter_tracking() -> None:
+    from scripts.multiskill_criteria import WALK
+
+    trot_pace = [_trial("trot")] * 7 + [_trial("pace")] * 2 + [_trial("bound", share=0.6)]
+    assert cell_misses(_result(trot_pace, ev=14.9), False, WALK) == []  # purity is not item 4
+    trot_bound = [_trial("trot")] * 6 + [_trial("bound")] * 3 + [_trial("pace")]
+    assert cell_misses(_result(trot_bound), False, WALK) == ["gaits trot 6, bound 3, pace 1"]
+    assert cell_misses(_result(trot_pace, ev=15.5), False, WALK) == ["E_v 15.5"]
+    assert cell_misses(_result(trot_pace, ev=15.5), True, WALK) == []  # item 8 allows 20 %

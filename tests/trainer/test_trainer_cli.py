@@ -52,3 +52,30 @@ def test_history_flag_out_of_range_is_refused(synthetic_zarr, tmp_path, capsys) 
     argv = ["train", "--data", str(synthetic_zarr), "--config", "tiny", "--out", str(tmp_path)]
     assert main([*argv, "--history", "0"]) != 0
     assert "history" in capsys.readouterr().err
+
+
+def test_start_expert_repeats_flag_reaches_the_run_config(synthetic_zarr, tmp_path, capsys) -> None:
+    import json
+
+    run = tmp_path / "weighted"
+    argv = ["train", "--data", str(synthetic_zarr), "--config", "tiny", "--out", str(run)]
+    starts = ["--start-ticks", "2", "--start-repeats", "1"]
+    assert (
+        main(
+            [
+                *argv,
+                "--samples",
+                "64",
+                "--batch-size",
+                "32",
+                *starts,
+                "--start-expert-repeats",
+                "toy-trot=3",
+            ]
+        )
+        == 0
+    )
+    config = json.loads((run / "config.json").read_text())
+    assert config["train"]["start_expert_repeats"] == {"toy-trot": 3}
+    assert main([*argv, *starts, "--start-expert-repeats", "toy-trot:3"]) != 0
+    assert "EXPERT=COUNT" in capsys.readouterr().err

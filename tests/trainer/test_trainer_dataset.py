@@ -156,3 +156,43 @@ def test_resume_windows_are_oversampled_like_starts() -> None:
     boosted = WindowSampler(data, np.array([0]), 3, 2, start_ticks=2, start_repeats=1)
     extra = boosted._t[len(plain) :]
     assert sorted(extra.tolist()) == [1, 2, 13, 14]
+
+
+def test_start_windows_get_their_experts_copies() -> None:
+    from sim.dataset import DatasetAttrs
+
+    n = 20
+    goals = np.tile([0.5, 0.0, 0.27], (n, 1)).astype(np.float32)
+    goals[8:12, :2] = 0.0  # stop; row 12 resumes with another expert
+    expert_ids = np.zeros(n, np.int32)
+    expert_ids[12:] = 1  # trot until the stop, pace after it
+    data = LocomotionDataset(
+        states=np.zeros((n, 2), np.float32),
+        actions=np.arange(n, dtype=np.float32)[:, None],
+        goals=goals,
+        episode_ends=np.array([n]),
+        stand_action=np.array([-1.0], np.float32),
+        meta=DatasetAttrs(expert_names=["trot", "pace"]),
+        expert_ids=expert_ids,
+    )
+    plain = WindowSampler(data, np.array([0]), 3, 2)
+    weighted = WindowSampler(
+        data, np.array([0]), 3, 2, start_ticks=2, start_repeats=1, start_expert_repeats={"pace": 3}
+    )
+    extra = weighted._t[len(plain) :]
+    # The episode start (t 1, 2: trot) keeps start_repeats; the resume (t 13, 14: pace) gets 3.
+    assert sorted(extra.tolist()) == [1, 2] + [13] * 3 + [14] * 3
+    with pytest.raises(ValueError, match="not \\['bound'\\]"):
+        WindowSampler(data, np.array([0]), 3, 2, start_ticks=2, start_expert_repeats={"bound": 1})
+    unlabelled = LocomotionDataset(
+        data.states, data.actions, goals, data.episode_ends, data.stand_action, data.meta
+    )
+    with pytest.raises(ValueError, match="no per-row expert ids"):
+        WindowSampler(
+            unlabelled, np.array([0]), 3, 2, start_ticks=2, start_expert_repeats={"pace": 1}
+        )
+
+
+def test_load_zarr_reads_the_rows_expert_ids(synthetic_zarr) -> None:
+    data = load_zarr(synthetic_zarr)
+    assert data.expert_ids is not None and data.expert_ids.shape == (data.states.shape[0],)
