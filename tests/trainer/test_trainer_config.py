@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from trainer.config import ExperimentConfig, ModelConfig, TrainConfig, config_names, get_config
@@ -38,3 +40,14 @@ def test_errors_name_the_field_and_value() -> None:
         ModelConfig(sampling_steps=5)
     with pytest.raises(ValueError, match=r"`config`.*'huge'"):
         get_config("huge")
+
+
+def test_start_expert_repeats_are_checked_and_round_trip() -> None:
+    with pytest.raises(ValueError, match=r"`start_expert_repeats`.*'pace': -1"):
+        TrainConfig(start_ticks=3, start_expert_repeats={"pace": -1})
+    with pytest.raises(ValueError, match=r"`start_expert_repeats` needs `start_ticks`"):
+        TrainConfig(start_expert_repeats={"pace": 10})
+    cfg = get_config("small")
+    cfg.train = TrainConfig(start_ticks=3, start_repeats=60, start_expert_repeats={"pace": 150})
+    again = ExperimentConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
+    assert again.train.start_expert_repeats == {"pace": 150}
