@@ -17,6 +17,15 @@ from collections import Counter
 from pathlib import Path
 
 from server.engine import checkpoint_id_of
+from sim.randomization import DESCRIPTION_OWNED
+
+
+def _as_applied(dynamics: dict | None, model: str | None) -> dict | None:
+    """A trial's dynamics as the env applied them: files written before 2026-12-23 recorded the
+    draw on another description too, whose own joint and contact values the env kept."""
+    if dynamics is None or model is None:
+        return dynamics
+    return {**dynamics, **{k: 1.0 for k in DESCRIPTION_OWNED if k in dynamics}}
 
 
 def tally(checkpoint_id: str, root: Path) -> tuple[Counter[str], Counter[str]]:
@@ -43,7 +52,10 @@ def tally(checkpoint_id: str, root: Path) -> tuple[Counter[str], Counter[str]]:
             json.dumps(
                 [
                     [r.get("name"), r.get("goal")]
-                    + [t.get("dynamics") for t in r.get("per_trial", [])]
+                    + [
+                        _as_applied(t.get("dynamics"), run.get("model"))
+                        for t in r.get("per_trial", [])
+                    ]
                     for r in results
                 ],
                 sort_keys=True,

@@ -74,12 +74,16 @@ class Dynamics:
     def with_description_values(self) -> Dynamics:
         """The same draw with the joint and contact scales at 1: the MJCF's own values as given
         (evaluating another robot description tests that description, not a perturbed one)."""
-        return self.replace(
-            joint_damping_scale=1.0,
-            armature_scale=1.0,
-            frictionloss_scale=1.0,
-            contact_timeconst_scale=1.0,
-        )
+        return self.replace(**dict.fromkeys(DESCRIPTION_OWNED, 1.0))
+
+
+# The scales another robot description keeps at 1 (`Dynamics.with_description_values`).
+DESCRIPTION_OWNED = (
+    "joint_damping_scale",
+    "armature_scale",
+    "frictionloss_scale",
+    "contact_timeconst_scale",
+)
 
 
 def nominal() -> Dynamics:

@@ -121,8 +121,12 @@ def evaluate(
                     else None,
                     "peak_torque": float(trial.torque.max()) if len(trial.torque) else 0.0,
                     "gait_share": metrics.gait_share(trial.time, trial.contacts),
+                    # As applied: on another description its own joint and contact values.
                     "dynamics": {
-                        n: float(v) for n, v in zip(dyn.field_names(), dyn.to_array(), strict=True)
+                        n: float(v)
+                        for n, v in zip(
+                            trial.dynamics.field_names(), trial.dynamics.to_array(), strict=True
+                        )
                     },
                 }
             )

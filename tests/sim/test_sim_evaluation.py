@@ -113,3 +113,20 @@ def test_short_expert_evaluation() -> None:
     assert r["ev_pct_mean"] < 15.0
     assert r["gait_share"].get("trot", 0.0) > 0.5
     assert "forward_0.5" in markdown_table("expert:trot", results)
+
+
+def test_another_description_records_the_dynamics_it_applied() -> None:
+    from sim import constants as consts
+    from sim.randomization import DESCRIPTION_OWNED
+
+    variant = str(consts.MODEL_XML.parent / "go1_variant_damped_soft.xml")
+    drawn = trial_dynamics(0, 0, 0, False, None, None, False)
+    assert any(getattr(drawn, k) != 1.0 for k in DESCRIPTION_OWNED)  # the draw perturbs them
+    (own,) = evaluate("expert:trot", SUITES["smoke"], trials=1, duration=1.0)
+    (other,) = evaluate("expert:trot", SUITES["smoke"], trials=1, duration=1.0, model=variant)
+    assert own["per_trial"][0]["dynamics"] == {
+        n: float(v) for n, v in zip(drawn.field_names(), drawn.to_array(), strict=True)
+    }
+    recorded = other["per_trial"][0]["dynamics"]
+    assert all(recorded[k] == 1.0 for k in DESCRIPTION_OWNED)
+    assert recorded["kp_scale"] == own["per_trial"][0]["dynamics"]["kp_scale"] != 1.0

@@ -15,9 +15,11 @@ def _run(
     fell: list[bool],
     model: str | None = None,
     kick_interval: float = 0.0,
+    joint_damping_scale: float = 1.0,
 ) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    trials = [{"fell": f, "dynamics": {"kick_interval": kick_interval}} for f in fell]
+    dynamics = {"kick_interval": kick_interval, "joint_damping_scale": joint_damping_scale}
+    trials = [{"fell": f, "dynamics": dynamics} for f in fell]
     run = {
         "checkpoint_id": checkpoint_id,
         "via": "in-process",
@@ -35,6 +37,8 @@ def test_counts_trials_and_falls_of_one_checkpoint_once_per_run(tmp_path: Path) 
     _run(tmp_path / "eval/copy/a_again.json", "abc", 0, [False, True, False])  # the same run
     _run(tmp_path / "eval/b.json", "abc", 1, [False, False])
     _run(tmp_path / "eval/variant.json", "abc", 1, [True], model="other.xml")
+    # The same run written before the record held the applied values: the draw, not 1.
+    _run(tmp_path / "eval/variant_old.json", "abc", 1, [True], "other.xml", joint_damping_scale=3.2)
     _run(tmp_path / "eval/push.json", "abc", 0, [False] * 3, kick_interval=3.0)  # --push, same seed
     _run(tmp_path / "eval/other.json", "xyz", 0, [False] * 5)  # another checkpoint
     (tmp_path / "eval/not_an_eval.json").write_text("[1, 2]")
