@@ -46,6 +46,12 @@ class Tally:
     missed: list[str]
     trials: int
     falls: int
+    forward_leads: Counter  # dominant gait of each forward-goal trial on the Go1 description
+
+
+def is_forward(result: dict) -> bool:
+    goal = result["goal"]
+    return goal["vx"] > 0 and goal["yaw_rate"] == 0
 
 
 def cell_misses(result: dict, other_description: bool, targets: Targets = MULTISKILL) -> list[str]:
@@ -64,8 +70,7 @@ def cell_misses(result: dict, other_description: bool, targets: Targets = MULTIS
         impure = sum(max(t["gait_share"].values(), default=0.0) < targets.purity for t in trials)
         if impure:
             reasons.append(f"{impure} under {targets.purity:.0%} in one gait")
-    goal = result["goal"]
-    if goal["vx"] > 0 and goal["yaw_rate"] == 0:
+    if is_forward(result):
         counts = Counter(dominant_gait(t["gait_share"]) for t in trials)
         leading = {g for g, n in counts.items() if n >= GAIT_SHARE * len(trials)}
         enough = (
@@ -77,17 +82,20 @@ def cell_misses(result: dict, other_description: bool, targets: Targets = MULTIS
 
 
 def tally(paths: list[Path], targets: Targets = MULTISKILL) -> Tally:
-    cells, missed, trials, falls = 0, [], 0, 0
+    cells, missed, trials, falls, leads = 0, [], 0, 0, Counter()
     for path in paths:
         run = json.loads(path.read_text())
+        other_description = run.get("model") is not None
         for result in run["results"]:
             cells += 1
             trials += len(result["per_trial"])
             falls += sum(t["fell"] for t in result["per_trial"])
-            reasons = cell_misses(result, run.get("model") is not None, targets)
+            reasons = cell_misses(result, other_description, targets)
             if reasons:
                 missed.append(f"{path.stem} {result['name']}: {'; '.join(reasons)}")
-    return Tally(cells, missed, trials, falls)
+            if is_forward(result) and not other_description:
+                leads.update(dominant_gait(t["gait_share"]) for t in result["per_trial"])
+    return Tally(cells, missed, trials, falls, leads)
 
 
 if __name__ == "__main__":
@@ -101,3 +109,5 @@ if __name__ == "__main__":
         f"{len(result.missed)} of {result.cells} cells missed; "
         f"{result.falls} of {result.trials} trials fell"
     )
+    leads = ", ".join(f"{g} {n}" for g, n in result.forward_leads.most_common())
+    print(f"dominant gait of the {result.forward_leads.total()} forward-goal trials: {leads}")

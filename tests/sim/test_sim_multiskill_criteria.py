@@ -52,3 +52,12 @@ def test_walk_targets_ask_for_trot_and_pace_and_tighter_tracking() -> None:
     assert cell_misses(_result(trot_bound), False, WALK) == ["gaits trot 6, bound 3, pace 1"]
     assert cell_misses(_result(trot_pace, ev=15.5), False, WALK) == ["E_v 15.5"]
     assert cell_misses(_result(trot_pace, ev=15.5), True, WALK) == []  # item 8 allows 20 %
+
+
+def test_tally_counts_the_dominant_gaits_of_forward_trials_on_the_go1(tmp_path: Path) -> None:
+    forward = _result([_trial("trot")] * 6 + [_trial("pace")] * 4)
+    turn = _result([_trial("pace")] * 10, yaw=0.3)
+    (tmp_path / "go1.json").write_text(json.dumps({"model": None, "results": [forward, turn]}))
+    (tmp_path / "other.json").write_text(json.dumps({"model": "x.xml", "results": [forward]}))
+    result = tally([tmp_path / "go1.json", tmp_path / "other.json"])
+    assert result.forward_leads == {"trot": 6, "pace": 4}
