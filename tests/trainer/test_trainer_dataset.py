@@ -141,32 +141,14 @@ def test_ticks_since_restart_counts_from_starts_and_resumes() -> None:
     np.testing.assert_array_equal(since, [big, 1, 2, 3, 4, 5, 6, 7, 1, big, 1, 2])
 
 
-def test_resume_windows_are_oversampled_like_starts() -> None:
-    n = 20
-    goals = np.tile([0.5, 0.0, 0.27], (n, 1)).astype(np.float32)
-    goals[8:12, :2] = 0.0  # stop; row 12 resumes
-    data = LocomotionDataset(
-        states=np.zeros((n, 2), np.float32),
-        actions=np.arange(n, dtype=np.float32)[:, None],
-        goals=goals,
-        episode_ends=np.array([n]),
-        stand_action=np.array([-1.0], np.float32),
-    )
-    plain = WindowSampler(data, np.array([0]), 3, 2)
-    boosted = WindowSampler(data, np.array([0]), 3, 2, start_ticks=2, start_repeats=1)
-    extra = boosted._t[len(plain) :]
-    assert sorted(extra.tolist()) == [1, 2, 13, 14]
-
-
-def test_start_windows_get_their_experts_copies() -> None:
+def _stop_and_resume(expert_ids: np.ndarray | None = None) -> LocomotionDataset:
+    # One 20-row episode: walk, stop at rows 8-11, row 12 resumes.
     from sim.dataset import DatasetAttrs
 
     n = 20
     goals = np.tile([0.5, 0.0, 0.27], (n, 1)).astype(np.float32)
-    goals[8:12, :2] = 0.0  # stop; row 12 resumes with another expert
-    expert_ids = np.zeros(n, np.int32)
-    expert_ids[12:] = 1  # trot until the stop, pace after it
-    data = LocomotionDataset(
+    goals[8:12, :2] = 0.0
+    return LocomotionDataset(
         states=np.zeros((n, 2), np.float32),
         actions=np.arange(n, dtype=np.float32)[:, None],
         goals=goals,
@@ -175,6 +157,20 @@ def test_start_windows_get_their_experts_copies() -> None:
         meta=DatasetAttrs(expert_names=["trot", "pace"]),
         expert_ids=expert_ids,
     )
+
+
+def test_resume_windows_are_oversampled_like_starts() -> None:
+    data = _stop_and_resume()
+    plain = WindowSampler(data, np.array([0]), 3, 2)
+    boosted = WindowSampler(data, np.array([0]), 3, 2, start_ticks=2, start_repeats=1)
+    extra = boosted._t[len(plain) :]
+    assert sorted(extra.tolist()) == [1, 2, 13, 14]
+
+
+def test_start_windows_get_their_experts_copies() -> None:
+    expert_ids = np.zeros(20, np.int32)
+    expert_ids[12:] = 1  # trot until the stop, pace after it
+    data = _stop_and_resume(expert_ids)
     plain = WindowSampler(data, np.array([0]), 3, 2)
     weighted = WindowSampler(
         data, np.array([0]), 3, 2, start_ticks=2, start_repeats=1, start_expert_repeats={"pace": 3}
@@ -184,12 +180,9 @@ def test_start_windows_get_their_experts_copies() -> None:
     assert sorted(extra.tolist()) == [1, 2] + [13] * 3 + [14] * 3
     with pytest.raises(ValueError, match="not \\['bound'\\]"):
         WindowSampler(data, np.array([0]), 3, 2, start_ticks=2, start_expert_repeats={"bound": 1})
-    unlabelled = LocomotionDataset(
-        data.states, data.actions, goals, data.episode_ends, data.stand_action, data.meta
-    )
     with pytest.raises(ValueError, match="no per-row expert ids"):
         WindowSampler(
-            unlabelled, np.array([0]), 3, 2, start_ticks=2, start_expert_repeats={"pace": 1}
+            _stop_and_resume(), np.array([0]), 3, 2, start_ticks=2, start_expert_repeats={"pace": 1}
         )
 
 
