@@ -47,6 +47,7 @@ class Tally:
     trials: int
     falls: int
     forward_leads: Counter  # dominant gait of each forward-goal trial on the Go1 description
+    cell_leads: list[str]  # the same per forward cell
 
 
 def is_forward(result: dict) -> bool:
@@ -77,12 +78,12 @@ def cell_misses(result: dict, other_description: bool, targets: Targets = MULTIS
             len(leading) >= MIN_GAITS if targets.gaits is None else leading >= set(targets.gaits)
         )
         if not enough:
-            reasons.append("gaits " + ", ".join(f"{g} {n}" for g, n in counts.most_common()))
+            reasons.append("gaits " + _counts(counts))
     return reasons
 
 
 def tally(paths: list[Path], targets: Targets = MULTISKILL) -> Tally:
-    cells, missed, trials, falls, leads = 0, [], 0, 0, Counter()
+    cells, missed, trials, falls, leads, cell_leads = 0, [], 0, 0, Counter(), []
     for path in paths:
         run = json.loads(path.read_text())
         other_description = run.get("model") is not None
@@ -94,20 +95,29 @@ def tally(paths: list[Path], targets: Targets = MULTISKILL) -> Tally:
             if reasons:
                 missed.append(f"{path.stem} {result['name']}: {'; '.join(reasons)}")
             if is_forward(result) and not other_description:
-                leads.update(dominant_gait(t["gait_share"]) for t in result["per_trial"])
-    return Tally(cells, missed, trials, falls, leads)
+                counts = Counter(dominant_gait(t["gait_share"]) for t in result["per_trial"])
+                leads.update(counts)
+                cell_leads.append(f"{path.stem} {result['name']}: {_counts(counts)}")
+    return Tally(cells, missed, trials, falls, leads, cell_leads)
+
+
+def _counts(counts: Counter) -> str:
+    return ", ".join(f"{g} {n}" for g, n in counts.most_common())
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("json", nargs="+", type=Path)
     parser.add_argument("--walk", action="store_true", help="item 4's targets (trot and pace)")
+    parser.add_argument("--leads", action="store_true", help="print each forward cell's leads")
     args = parser.parse_args()
     result = tally(args.json, WALK if args.walk else MULTISKILL)
+    if args.leads:
+        print("\n".join(result.cell_leads))
     print("\n".join(result.missed))
     print(
         f"{len(result.missed)} of {result.cells} cells missed; "
         f"{result.falls} of {result.trials} trials fell"
     )
-    leads = ", ".join(f"{g} {n}" for g, n in result.forward_leads.most_common())
-    print(f"dominant gait of the {result.forward_leads.total()} forward-goal trials: {leads}")
+    total = result.forward_leads.total()
+    print(f"dominant gait of the {total} forward-goal trials: {_counts(result.forward_leads)}")

@@ -61,3 +61,4 @@ def test_tally_counts_the_dominant_gaits_of_forward_trials_on_the_go1(tmp_path: 
     (tmp_path / "other.json").write_text(json.dumps({"model": "x.xml", "results": [forward]}))
     result = tally([tmp_path / "go1.json", tmp_path / "other.json"])
     assert result.forward_leads == {"trot": 6, "pace": 4}
+    assert result.cell_leads == ["go1 g: trot 6, pace 4"]
