@@ -50,9 +50,12 @@ class Tally:
     cell_leads: list[str]  # the same per forward cell
 
 
-def is_forward(result: dict) -> bool:
+def forward_leads(result: dict) -> Counter | None:
+    """The dominant gait of each trial of a forward goal (vx > 0, no yaw); None for other goals."""
     goal = result["goal"]
-    return goal["vx"] > 0 and goal["yaw_rate"] == 0
+    if goal["vx"] > 0 and goal["yaw_rate"] == 0:
+        return Counter(dominant_gait(t["gait_share"]) for t in result["per_trial"])
+    return None
 
 
 def cell_misses(result: dict, other_description: bool, targets: Targets = MULTISKILL) -> list[str]:
@@ -71,8 +74,8 @@ def cell_misses(result: dict, other_description: bool, targets: Targets = MULTIS
         impure = sum(max(t["gait_share"].values(), default=0.0) < targets.purity for t in trials)
         if impure:
             reasons.append(f"{impure} under {targets.purity:.0%} in one gait")
-    if is_forward(result):
-        counts = Counter(dominant_gait(t["gait_share"]) for t in trials)
+    counts = forward_leads(result)
+    if counts is not None:
         leading = {g for g, n in counts.items() if n >= GAIT_SHARE * len(trials)}
         enough = (
             len(leading) >= MIN_GAITS if targets.gaits is None else leading >= set(targets.gaits)
@@ -94,8 +97,8 @@ def tally(paths: list[Path], targets: Targets = MULTISKILL) -> Tally:
             reasons = cell_misses(result, other_description, targets)
             if reasons:
                 missed.append(f"{path.stem} {result['name']}: {'; '.join(reasons)}")
-            if is_forward(result) and not other_description:
-                counts = Counter(dominant_gait(t["gait_share"]) for t in result["per_trial"])
+            counts = None if other_description else forward_leads(result)
+            if counts is not None:
                 leads.update(counts)
                 cell_leads.append(f"{path.stem} {result['name']}: {_counts(counts)}")
     return Tally(cells, missed, trials, falls, leads, cell_leads)

@@ -3,7 +3,8 @@
 data/state            (N, 30) float32  s_t, measured at tick t (with sensor noise)
 data/action           (N, 12) float32  a_t, applied right after measuring s_t (absolute targets)
 data/goal             (N, 3)  float32  g_t, the goal active at tick t (vx, yaw_rate, height)
-data/expert_id        (N,)    int32    analysis only, index into attrs["expert_names"]
+data/expert_id        (N,)    int32    never a policy input; index into attrs["expert_names"] (training
+                                         reads it only to weight start windows: --start-expert-repeats)
 data/foot_contacts    (N, 4)  uint8    analysis only, FR FL RR RL
 data/base_lin_vel     (N, 3)  float32  analysis only, true, base frame
 data/base_ang_vel_true (N, 3) float32  analysis only, true, base frame
