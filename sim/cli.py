@@ -1,6 +1,8 @@
 """`diffuseloco collect` and `diffuseloco eval`: the simulator's subcommands.
 
     diffuseloco collect --out data/go1_1m.zarr --transitions 1000000 --workers 2 --seed 0
+    diffuseloco collect --out data/go1_walk_handover.zarr --experts trot,pace \
+        --handover-policy checkpoint:checkpoints/go1_walk.onnx --handover-probability 0.5
     diffuseloco eval --policy expert:trot --suite paper --trials 5 --json out.json
 
 Every flag also reads an environment variable `DIFFUSELOCO_<FLAG>` and a key of a `--config-file`
@@ -37,6 +39,13 @@ class CollectSettings(Settings):
         description="share of episodes whose applied joint targets get time-correlated noise "
         "(std 0.02-0.08 rad, not recorded in the actions) so the data shows recoveries (default 0)",
     )
+    handover_policy: str = Field(
+        "",
+        description="checkpoint:PATH: a learned policy drives the first ticks of a share of the "
+        "episodes, then the expert takes over (history only, never a training target)",
+    )
+    handover_probability: float = Field(0.5, description="share of episodes handed over")
+    handover_ticks: str = Field("5,50", description="lo,hi: 50 Hz ticks the policy drives")
     no_progress: bool = Field(False, description="no progress bar")
 
     @model_validator(mode="after")
@@ -64,12 +73,41 @@ class CollectSettings(Settings):
             from sim.randomization import DynamicsRanges
 
             kwargs["ranges"] = DynamicsRanges(action_noise_probability=self.action_noise)
+        if self.handover_policy:
+            kwargs["handover"] = self._handover()
         return CollectConfig(
             out=self.out,
             transitions=self.transitions,
             workers=self.workers,
             seed=self.seed,
             **kwargs,
+        )
+
+    def _handover(self) -> Any:
+        """The HandoverConfig, naming the weights `handover_policy` resolves to now."""
+        from sim.collect import HandoverConfig
+        from sim.evaluation.policies import SequencePolicy, is_expert, policy_factory
+
+        bounds = [int(x) for x in self.handover_ticks.split(",")]
+        if len(bounds) != 2:
+            raise ValueError(f"`handover_ticks` must be lo,hi. Got {self.handover_ticks!r}.")
+        try:
+            policy = policy_factory(self.handover_policy)()
+        except ValueError:
+            raise
+        except Exception as exc:  # the resolver's own error (unreadable or invalid checkpoint)
+            raise ValueError(f"`handover_policy` {self.handover_policy!r}: {exc}") from exc
+        checkpoint_id = getattr(policy, "checkpoint_id", "")
+        if is_expert(policy) or not isinstance(policy, SequencePolicy) or not checkpoint_id:
+            raise ValueError(
+                f"`handover_policy` must be a learned policy with a checkpoint id, e.g. "
+                f"checkpoint:PATH. Got {self.handover_policy!r}."
+            )
+        return HandoverConfig(
+            policy=self.handover_policy,
+            checkpoint_id=checkpoint_id,
+            probability=self.handover_probability,
+            ticks=(bounds[0], bounds[1]),
         )
 
 
@@ -145,7 +183,13 @@ def _collect(args: argparse.Namespace) -> int:
     from sim.collect import collect
 
     settings: CollectSettings = from_args(args)
-    summary = collect(settings.collect_config(), show_progress=not settings.no_progress)
+    cfg = settings.collect_config()
+    factory = None
+    if cfg.handover is not None:
+        from sim.evaluation.policies import policy_factory
+
+        factory = policy_factory(cfg.handover.policy)
+    summary = collect(cfg, show_progress=not settings.no_progress, policy_factory=factory)
     print(json.dumps(summary, indent=2))
     return 0
 

@@ -19,6 +19,7 @@ import multiprocessing as mp
 import os
 import queue as queue_lib
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,10 +28,38 @@ import numpy as np
 from protocol import go1
 from protocol.spaces import CONTROL_DT
 from sim import constants as consts
-from sim.dataset import DATA_KEYS, DatasetAttrs, write_dataset
+from sim.dataset import DATA_KEYS, HANDOVER_POLICY_ID, DatasetAttrs, write_dataset
 from sim.randomization import Dynamics, DynamicsRanges, sample_dynamics
+from sim.receding_horizon import RecedingHorizon
 
 logger = logging.getLogger(__name__)
+
+MAX_DROPPED_IN_A_ROW = 200  # episodes: past this a shard would never fill, so it stops
+
+
+@dataclass(frozen=True)
+class HandoverConfig:
+    """Episodes whose first ticks a learned policy drives before the episode's expert takes over
+    from wherever it left the robot (DAgger-style start data). The experts start from a settled
+    stand; a diffusion policy's first steps may blend gaits, a state no expert start shows, so the
+    data then holds each gait recovering from the policy's own first steps. The policy's ticks are
+    history only: never a training target (`trainer.dataset.WindowSampler`)."""
+
+    policy: str  # a --policy spec, e.g. checkpoint:checkpoints/go1_walk.onnx
+    checkpoint_id: str  # what `policy` resolved to when the collection was set up
+    probability: float = 0.5  # share of episodes that start under the policy
+    ticks: tuple[int, int] = (5, 50)  # lo, hi: 50 Hz ticks the policy drives, uniform
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.probability <= 1.0:
+            raise ValueError(f"`handover.probability` must lie in (0, 1]. Got {self.probability}.")
+        lo, hi = self.ticks
+        if not 1 <= lo <= hi:
+            raise ValueError(
+                f"`handover.ticks` must be (lo, hi) with 1 <= lo <= hi. Got {self.ticks}."
+            )
+        if not self.checkpoint_id:
+            raise ValueError("`handover.checkpoint_id` must name the policy's weights.")
 
 
 @dataclass(frozen=True)
@@ -57,6 +86,7 @@ class CollectConfig:
     stop_time: tuple[float, float] = (1.0, 3.0)
     switch_at_stops: bool = True
     ranges: DynamicsRanges = field(default_factory=DynamicsRanges)
+    handover: HandoverConfig | None = None
 
     def __post_init__(self) -> None:
         from sim.experts import EXPERTS
@@ -78,6 +108,15 @@ class CollectConfig:
             lo, hi = getattr(self, name)
             if not 0.0 < lo <= hi:
                 raise ValueError(f"`{name}` must be (lo, hi) with 0 < lo <= hi. Got {(lo, hi)}.")
+        if (
+            self.handover is not None
+            and self.handover.ticks[1] * CONTROL_DT >= self.goal_interval[0]
+        ):
+            # The first goal must still hold when the expert takes over.
+            raise ValueError(
+                f"`handover.ticks` {self.handover.ticks} must end before the first goal change "
+                f"(`goal_interval` starts at {self.goal_interval[0]} s)."
+            )
 
     def fingerprint(self) -> str:
         """Hash of everything that determines the data: this config (less `out` and `workers`),
@@ -91,6 +130,8 @@ class CollectConfig:
             # Datasets collected before action noise existed keep their fingerprint.
             for key in ("action_noise_probability", "action_noise_std"):
                 blob["ranges"].pop(key)
+        if self.handover is None:  # and those collected before handover starts existed, theirs
+            blob.pop("handover")
         blob["gaits"] = {n: dataclasses.asdict(GAITS[n]) for n in self.experts}
         blob["goal_ranges"] = {n: GOAL_RANGES[n].as_dict() for n in self.experts}
         blob["feedback_gains"] = dataclasses.asdict(FeedbackGains())
@@ -115,10 +156,19 @@ def _sample_goal(rng: np.random.Generator, cfg: CollectConfig, goal_range) -> np
 
 
 def run_episode(
-    env, experts: list, expert_id: int, rng: np.random.Generator, cfg: CollectConfig, max_ticks: int
+    env,
+    experts: list,
+    expert_id: int,
+    rng: np.random.Generator,
+    cfg: CollectConfig,
+    max_ticks: int,
+    handover_policy=None,
 ):
-    """Roll out one episode starting with `experts[expert_id]`; returns (arrays, fell, dynamics)
-    with the pre-fall margin already dropped. `arrays["expert_id"]` says who acted at each tick."""
+    """Roll out one episode starting with `experts[expert_id]`; returns (arrays, fell_under,
+    dynamics) with the pre-fall margin already dropped. `arrays["expert_id"]` says who acted at each
+    tick (`HANDOVER_POLICY_ID` for `handover_policy`, which drives the first ticks of a share of the
+    episodes when `cfg.handover` is set; an episode left with no expert tick is emptied);
+    `fell_under` is who acted when the robot fell, None if it did not."""
     dynamics = sample_dynamics(rng, cfg.ranges)
     obs = env.reset(seed=int(rng.integers(2**31)), dynamics=dynamics)
     expert = experts[expert_id]
@@ -127,8 +177,17 @@ def run_episode(
     rec = {key: [] for key in DATA_KEYS}
     goal = _sample_goal(rng, cfg, expert.goal_range)
     next_goal = round(rng.uniform(*cfg.goal_interval) / CONTROL_DT)
+    policy_ticks, driver = 0, None
+    if cfg.handover is not None and rng.random() < cfg.handover.probability:
+        policy_ticks = int(rng.integers(cfg.handover.ticks[0], cfg.handover.ticks[1] + 1))
+        if policy_ticks >= n_ticks:  # a shard's last, cut episode: the expert's ticks come first
+            policy_ticks = 0
+        else:
+            handover_policy.reset()
+            driver = RecedingHorizon(handover_policy)
     stopped = False
-    fell = False
+    fell_under = None
+    prev_action = None
     for tick in range(n_ticks):
         if tick == next_goal:
             if stopped and cfg.switch_at_stops and getattr(expert, "standing", False):
@@ -142,56 +201,101 @@ def run_episode(
             else:
                 goal = _sample_goal(rng, cfg, expert.goal_range)
                 next_goal += round(rng.uniform(*cfg.goal_interval) / CONTROL_DT)
-        truth = env.truth()
-        action = expert.act(truth, goal)
+        if tick < policy_ticks:
+            action, acting = driver.act(obs.state, prev_action, goal), HANDOVER_POLICY_ID
+        else:
+            if tick == policy_ticks > 0:  # take over from wherever the policy left the robot
+                expert.reset(env.truth())
+            action, acting = expert.act(env.truth(), goal), expert_id
         rec["state"].append(obs.state)
         rec["action"].append(action)
         rec["goal"].append(goal)
-        rec["expert_id"].append(expert_id)
+        rec["expert_id"].append(acting)
         rec["foot_contacts"].append(obs.foot_contacts)
         rec["base_lin_vel"].append(obs.base_lin_vel_body)
         rec["base_ang_vel_true"].append(obs.base_ang_vel_body)
         obs = env.step(action)
+        prev_action = action
         if obs.fallen:
-            fell = True
+            fell_under = acting
             break
     arrays = {k: np.asarray(v, dtype=DATA_KEYS[k][1]) for k, v in rec.items()}
-    if fell:
+    if fell_under is not None:
         keep = max(0, len(arrays["state"]) - round(cfg.fall_margin / CONTROL_DT))
         arrays = {k: v[:keep] for k, v in arrays.items()}
-    return arrays, fell, dynamics
+    if policy_ticks and not (arrays["expert_id"] != HANDOVER_POLICY_ID).any():
+        arrays = {k: v[:0] for k, v in arrays.items()}  # nothing in it to learn from
+    return arrays, fell_under, dynamics
 
 
-def generate_shard(cfg: CollectConfig, index: int, count: int, progress=None) -> dict:
-    """Collect `count` transitions for shard `index`; returns episodes and per-expert statistics."""
+def generate_shard(
+    cfg: CollectConfig,
+    index: int,
+    count: int,
+    progress=None,
+    policy_factory: Callable[[], object] | None = None,
+) -> dict:
+    """Collect `count` transitions for shard `index`; returns episodes and per-expert statistics.
+    `policy_factory` builds `cfg.handover`'s policy, afresh for each shard, so that its sampling
+    noise, like everything else in a shard, depends on the shard alone."""
     from sim.env import EnvConfig, Go1Env
     from sim.experts import EXPERTS
 
     rng = np.random.default_rng(np.random.SeedSequence((cfg.seed, index)))
     env = Go1Env(EnvConfig())
     experts = [EXPERTS[name]() for name in cfg.experts]
+    handover_policy = _handover_policy(cfg, policy_factory)
     min_len = round(cfg.min_episode_time / CONTROL_DT)
     episodes, stats = [], {n: {"episodes": 0, "falls": 0, "transitions": 0} for n in cfg.experts}
-    dropped, done, reported = 0, 0, 0
+    handover = {"episodes": 0, "falls": 0, "transitions": 0}  # the policy's ticks
+    dropped, done, reported, in_a_row = 0, 0, 0, 0
     while done < count:
         eid = int(rng.integers(len(experts)))
-        arrays, fell, dynamics = run_episode(env, experts, eid, rng, cfg, count - done)
-        if fell and len(arrays["expert_id"]):
-            stats[cfg.experts[int(arrays["expert_id"][-1])]]["falls"] += 1
+        arrays, fell_under, dynamics = run_episode(
+            env, experts, eid, rng, cfg, count - done, handover_policy
+        )
+        if fell_under is not None:
+            who = handover if fell_under == HANDOVER_POLICY_ID else stats[cfg.experts[fell_under]]
+            who["falls"] += 1
         n = len(arrays["state"])
         if n < min_len and n < count - done:
             dropped += n
+            in_a_row += 1
+            if in_a_row >= MAX_DROPPED_IN_A_ROW:
+                raise RuntimeError(
+                    f"shard {index}: {in_a_row} episodes in a row fell or ended within "
+                    f"{cfg.min_episode_time} s; check the experts, the ranges or `handover.policy`."
+                )
             continue
+        in_a_row = 0
         episodes.append((arrays, eid, dynamics.to_array()))
         stats[cfg.experts[eid]]["episodes"] += 1
         ids, counts = np.unique(arrays["expert_id"], return_counts=True)
         for i, k in zip(ids, counts, strict=True):
-            stats[cfg.experts[int(i)]]["transitions"] += int(k)
+            who = handover if i == HANDOVER_POLICY_ID else stats[cfg.experts[int(i)]]
+            who["transitions"] += int(k)
+        handover["episodes"] += bool((ids == HANDOVER_POLICY_ID).any())
         done += n
         if progress is not None:
             progress.put(done - reported)
             reported = done
-    return {"episodes": episodes, "stats": stats, "dropped": dropped}
+    return {"episodes": episodes, "stats": stats, "dropped": dropped, "handover": handover}
+
+
+def _handover_policy(cfg: CollectConfig, policy_factory: Callable[[], object] | None):
+    """`cfg.handover`'s policy, checked to be the weights the collection was set up with."""
+    if cfg.handover is None:
+        return None
+    if policy_factory is None:
+        raise ValueError("`handover` needs a policy_factory that builds its policy.")
+    policy = policy_factory()
+    found = getattr(policy, "checkpoint_id", None)
+    if found != cfg.handover.checkpoint_id:
+        raise ValueError(
+            f"`handover.policy` {cfg.handover.policy!r} is now {found}, not the "
+            f"{cfg.handover.checkpoint_id} this collection began with."
+        )
+    return policy
 
 
 def _shard_path(cfg: CollectConfig, index: int) -> Path:
@@ -199,8 +303,8 @@ def _shard_path(cfg: CollectConfig, index: int) -> Path:
 
 
 def _worker(args) -> int:
-    cfg, index, count, queue = args
-    result = generate_shard(cfg, index, count, progress=queue)
+    cfg, index, count, queue, policy_factory = args
+    result = generate_shard(cfg, index, count, progress=queue, policy_factory=policy_factory)
     path = _shard_path(cfg, index)
     flat: dict[str, np.ndarray] = {}
     for key in DATA_KEYS:
@@ -208,15 +312,24 @@ def _worker(args) -> int:
     flat["lengths"] = np.array([len(ep[0]["state"]) for ep in result["episodes"]], dtype=np.int64)
     flat["experts"] = np.array([ep[1] for ep in result["episodes"]], dtype=np.int32)
     flat["dynamics"] = np.stack([ep[2] for ep in result["episodes"]])
-    flat["stats"] = np.array(json.dumps({"stats": result["stats"], "dropped": result["dropped"]}))
+    flat["stats"] = np.array(
+        json.dumps(
+            {"stats": result["stats"], "dropped": result["dropped"], "handover": result["handover"]}
+        )
+    )
     tmp = path.with_suffix(".tmp.npz")
     np.savez(tmp, **flat)
     os.replace(tmp, path)
     return index
 
 
-def collect(cfg: CollectConfig, show_progress: bool = True) -> dict:
-    """Run the whole collection (resuming finished shards), merge, and write the summary."""
+def collect(
+    cfg: CollectConfig,
+    show_progress: bool = True,
+    policy_factory: Callable[[], object] | None = None,
+) -> dict:
+    """Run the whole collection (resuming finished shards), merge, and write the summary.
+    `policy_factory` (for `cfg.handover`) must pickle: workers are spawned processes."""
     from tqdm import tqdm
 
     from sim.experts import GOAL_RANGES
@@ -232,7 +345,7 @@ def collect(cfg: CollectConfig, show_progress: bool = True) -> dict:
     if pending:
         ctx = mp.get_context("spawn")
         queue = ctx.Manager().Queue()
-        jobs = [(cfg, i, counts[i], queue) for i in pending]
+        jobs = [(cfg, i, counts[i], queue, policy_factory) for i in pending]
         with ctx.Pool(min(cfg.workers, len(pending))) as pool:
             result = pool.map_async(_worker, jobs, chunksize=1)
             while not result.ready() or not queue.empty():
@@ -259,6 +372,7 @@ def _merge(cfg: CollectConfig, counts: list[int], goal_ranges) -> dict:
     lengths, experts, dynamics = [], [], []
     stats = {n: {"episodes": 0, "falls": 0, "transitions": 0} for n in cfg.experts}
     dropped = 0
+    handover = {"episodes": 0, "falls": 0, "transitions": 0}
     for i in range(len(counts)):
         with np.load(_shard_path(cfg, i)) as shard:
             for key in DATA_KEYS:
@@ -268,6 +382,8 @@ def _merge(cfg: CollectConfig, counts: list[int], goal_ranges) -> dict:
             dynamics.append(shard["dynamics"])
             extra = json.loads(str(shard["stats"]))
         dropped += extra["dropped"]
+        for k, v in extra.get("handover", {}).items():
+            handover[k] += v
         for name, s in extra["stats"].items():
             for k, v in s.items():
                 stats[name][k] += v
@@ -281,11 +397,12 @@ def _merge(cfg: CollectConfig, counts: list[int], goal_ranges) -> dict:
         fingerprint=cfg.fingerprint(),
         switch_at_stops=bool(cfg.switch_at_stops and cfg.stop_probability > 0),
         seed=cfg.seed,
+        handover=None if cfg.handover is None else dataclasses.asdict(cfg.handover),
     )
     write_dataset(
         cfg.out, data, lengths, experts, np.concatenate(dynamics), Dynamics.field_names(), attrs
     )
-    return {
+    summary = {
         "out": cfg.out,
         "transitions": int(sum(lengths)),
         "episodes": len(lengths),
@@ -299,3 +416,6 @@ def _merge(cfg: CollectConfig, counts: list[int], goal_ranges) -> dict:
         "truncation_policy": "the last episode of each shard is cut to fill the shard exactly",
         "fingerprint": cfg.fingerprint(),
     }
+    if cfg.handover is not None:  # the policy's ticks and its falls, apart from the experts'
+        summary["handover"] = {**dataclasses.asdict(cfg.handover), **handover}
+    return summary

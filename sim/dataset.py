@@ -3,8 +3,10 @@
 data/state            (N, 30) float32  s_t, measured at tick t (with sensor noise)
 data/action           (N, 12) float32  a_t, applied right after measuring s_t (absolute targets)
 data/goal             (N, 3)  float32  g_t, the goal active at tick t (vx, yaw_rate, height)
-data/expert_id        (N,)    int32    never a policy input; index into attrs["expert_names"] (training
-                                         reads it only to weight start windows: --start-expert-repeats)
+data/expert_id        (N,)    int32    never a policy input; index into attrs["expert_names"], or -1
+                                         where attrs["handover"]'s policy acted (history, never a
+                                         target); training reads it to drop those targets and to
+                                         weight start windows (--start-expert-repeats)
 data/foot_contacts    (N, 4)  uint8    analysis only, FR FL RR RL
 data/base_lin_vel     (N, 3)  float32  analysis only, true, base frame
 data/base_ang_vel_true (N, 3) float32  analysis only, true, base frame
@@ -44,6 +46,7 @@ DATA_KEYS: dict[str, tuple[tuple[int, ...], str]] = {
     "base_ang_vel_true": ((3,), "float32"),
 }
 CHUNK_ROWS = 16384
+HANDOVER_POLICY_ID = -1  # data/expert_id of the ticks a handover policy (not an expert) acted in
 
 
 @dataclass
@@ -71,6 +74,8 @@ class DatasetAttrs:
     dynamics_known: bool | None = None  # False: meta/episode_dynamics holds nominal values
     robot_episodes: list[list] | None = None  # [[robot_id, episode, first_tick], ...]
     expert_names_selected: list[str] | None = None  # set by a reader that kept only these experts
+    # sim.collect.HandoverConfig as a dict: a policy drove some episodes' first ticks (expert_id -1).
+    handover: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     @classmethod

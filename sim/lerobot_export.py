@@ -133,6 +133,12 @@ def export_lerobot(
     ds = LocomotionDataset(zarr_path)
     if ds.n_episodes == 0:
         raise ValueError(f"{zarr_path} holds no episodes")
+    if ds.meta.handover is not None:
+        # LeRobot has no per-frame "history only" mark: its trainers would learn the policy's ticks.
+        raise ValueError(
+            f"{zarr_path} holds handover ticks (a policy acted, data/expert_id -1), which a LeRobot "
+            "trainer would take as targets; export a collection made without --handover-policy."
+        )
     out = Path(out)
     if out.exists():
         shutil.rmtree(out)

@@ -13,7 +13,9 @@ measuring s_{t-1} carries tokens up to (s_{t-1}, a_{t-2}) and asks for a_t .. a_
   targets past the episode end repeat its last action.
 
 Targets start at t = 1: at t = 0 the window would be all padding, identical to the window of t = 1,
-with a different target. All windows are index arithmetic over arrays held in RAM.
+with a different target. A target tick that a handover policy acted in (data/expert_id -1, see
+sim.collect.HandoverConfig) is no target either; those ticks stay in later windows' histories. All
+windows are index arithmetic over arrays held in RAM.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import numpy as np
 import torch
 
 from protocol.spaces import is_stop_goal
-from sim.dataset import DatasetAttrs
+from sim.dataset import HANDOVER_POLICY_ID, DatasetAttrs
 from sim.dataset import LocomotionDataset as DatasetStore
 
 logger = logging.getLogger(__name__)
@@ -240,6 +242,10 @@ class WindowSampler:
         self._length = np.repeat(lengths, counts)  # (M,)
         offsets = np.cumsum(counts) - counts
         self._t = np.arange(int(counts.sum())) - np.repeat(offsets, counts) + 1  # (M,) local t
+        if data.expert_ids is not None:  # a handover policy's actions are history, not targets
+            expert_acted = data.expert_ids[self._start + self._t] != HANDOVER_POLICY_ID
+            self._start, self._length = self._start[expert_acted], self._length[expert_acted]
+            self._t = self._t[expert_acted]
         if start_ticks > 0:
             since = ticks_since_restart(data.goals, data.episode_starts)
             early = np.flatnonzero(since[self._start + self._t] <= start_ticks)

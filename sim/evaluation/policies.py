@@ -8,6 +8,7 @@ packages sim cannot import add prefixes with `register_policy_resolver` and
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from contextlib import AbstractContextManager
 from typing import TYPE_CHECKING, Protocol, TypeAlias, runtime_checkable
@@ -62,12 +63,19 @@ def registered_prefixes() -> tuple[str, ...]:
 def resolve_policy(spec: str) -> Policy:
     """`expert:trot` -> a fresh trot expert; other prefixes through their registered resolvers
     (`diffuseloco_cli.wiring` registers the ones from packages sim cannot import)."""
+    return policy_factory(spec)()
+
+
+def policy_factory(spec: str) -> Callable[[], Policy]:
+    """What builds `spec`'s policy, without building it: its registered resolver bound to the
+    spec's value. It pickles (the resolvers are module functions), so a spawned worker process,
+    whose registry is empty, can build the policy itself (`diffuseloco collect --handover-policy`)."""
     prefix, sep, rest = spec.partition(":")
     if not sep or prefix not in _RESOLVERS:
         raise ValueError(
             f"`policy` must be PREFIX:VALUE with PREFIX in {list(registered_prefixes())}. Got {spec!r}."
         )
-    return _RESOLVERS[prefix](rest)
+    return functools.partial(_RESOLVERS[prefix], rest)
 
 
 ServedFactory = Callable[[str], AbstractContextManager[SequencePolicy]]

@@ -1,10 +1,9 @@
 """Run one closed-loop trial and record it.
 
 Experts act on the true state at tick t with no delay. A `SequencePolicy` runs with the paper's timing
-(docs/architecture.md §4): at tick t, after measuring s_t, the robot applies a_t = the first action of the plan
-requested at tick t−1, pushes token (s_t, a_{t−1}), and requests the plan a_{t+1}..a_{t+n} from the
-history ending at that token; only a plan's first action is ever applied (receding horizon). At tick 0
-there is no earlier request, so a bootstrap plan from the same padded history supplies a_0.
+(docs/architecture.md §4) through `sim.receding_horizon.RecedingHorizon`: a_t is the first action of the
+plan requested at tick t−1 from the history ending at (s_{t−1}, a_{t−2}), and only a plan's first action
+is ever applied.
 """
 
 from __future__ import annotations
@@ -18,8 +17,8 @@ from sim.env import Go1Env, Observation
 from sim.evaluation.policies import Policy, is_expert
 from sim.evaluation.suites import GoalSchedule
 from sim.heading_hold import HeadingHold, HeadingHoldConfig
-from sim.history import ProprioHistory
 from sim.randomization import Dynamics
+from sim.receding_horizon import RecedingHorizon
 
 
 @dataclass
@@ -87,8 +86,7 @@ def rollout(
         policy.reset()
         if heading_hold is not None:
             heading_hold.reset()
-        history = ProprioHistory(policy.history)
-        pending: np.ndarray | None = None  # plan requested at the previous tick
+        driver = RecedingHorizon(policy)
     prev_action: np.ndarray | None = None
     rec: dict[str, list] = {
         k: [] for k in ("time", "goal", "vx", "yaw", "contacts", "fallen", "torque")
@@ -103,12 +101,7 @@ def rollout(
             action = policy.act(env.truth(), goal)
         else:
             asked = goal if heading_hold is None else heading_hold.policy_goal(obs.state, goal)
-            history.push(obs.state, prev_action, asked)
-            states, actions, goals = history.arrays()
-            if pending is None:  # tick 0: bootstrap a_0 from the padded history
-                pending = np.asarray(policy(states, actions, goals))
-            action = np.asarray(pending[0], dtype=np.float64)
-            pending = np.asarray(policy(states, actions, goals))  # a_{t+1} .. a_{t+n}
+            action = driver.act(obs.state, prev_action, asked)
         obs = env.step(action)
         prev_action = action
         xy = env.data.qpos[:2].copy()
