@@ -93,9 +93,7 @@ class CollectSettings(Settings):
             raise ValueError(f"`handover_ticks` must be lo,hi. Got {self.handover_ticks!r}.")
         try:
             policy = policy_factory(self.handover_policy)()
-        except ValueError:
-            raise
-        except Exception as exc:  # the resolver's own error (unreadable or invalid checkpoint)
+        except Exception as exc:  # a bad spec, or the resolver's own error (unreadable checkpoint)
             raise ValueError(f"`handover_policy` {self.handover_policy!r}: {exc}") from exc
         checkpoint_id = getattr(policy, "checkpoint_id", "")
         if is_expert(policy) or not isinstance(policy, SequencePolicy) or not checkpoint_id:
