@@ -3,7 +3,7 @@
 # data/go1_walk_handover.zarr (a third of the episodes begin under a learned policy, then the expert
 # takes over) through the shipped lineage's budget, 3 M -> 6 M -> 12 M (training seed SEED, start
 # copies START for trot and PACE for pace, set by the rule), then walk_580.sh.
-#   bash results/eval/history/walk_handover.sh SEED START PACE
+#   [THREADS=2] bash results/eval/history/walk_handover.sh SEED START PACE
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 export OMP_NUM_THREADS=1
@@ -16,7 +16,7 @@ data=data/go1_walk_handover.zarr
 run=runs/walk_handover_s$seed
 tag=walk_h16_12m_handover_s$seed
 recipe="--config small --history 16 --lr 1e-3 --prediction sample --dropout 0 --start-ticks 3
-  --start-repeats $start --start-expert-repeats pace=$pace --num-threads 1 --seed $seed --no-progress"
+  --start-repeats $start --start-expert-repeats pace=$pace --num-threads ${THREADS:-1} --seed $seed --no-progress"
 if [ ! -f $run/last.pt ] || [ ! -d ${run}_12m ]; then
   $dl train --data $data --out $run --samples 3000000 $recipe
   $dl train --data $data --out $run --samples 6000000 $recipe  # resumes at 3 M
