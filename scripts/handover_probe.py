@@ -37,7 +37,7 @@ def handover_trial(env, policy, expert_name: str, goal: np.ndarray, ticks: int, 
         if obs.fallen:
             return "fell"
     expert = EXPERTS[expert_name]()
-    expert.reset(env.truth())
+    expert.take_over(env.truth())
     time, contacts = [], []
     for _ in range(EXPERT_TICKS):
         obs = env.step(expert.act(env.truth(), goal))

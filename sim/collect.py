@@ -34,13 +34,17 @@ from sim.receding_horizon import RecedingHorizon
 
 logger = logging.getLogger(__name__)
 
+# How a handed-over episode's expert takes over: `Expert.take_over`, at the robot's own speed.
+# Datasets collected before 2026-12-23 (go1_walk_handover, ee51dc36b7100f9d) used `reset`, a start
+# from the stand that braked the walking robot almost to a stop; their fingerprints lack this key.
+HANDOVER_TAKEOVER = "at_speed"
 MAX_DROPPED_IN_A_ROW = 200  # episodes: past this a shard would never fill, so it stops
 
 
 @dataclass(frozen=True)
 class HandoverConfig:
     """Episodes whose first ticks a learned policy drives before the episode's expert takes over
-    from wherever it left the robot (DAgger-style start data). The experts start from a settled
+    from wherever it left the robot, at its speed (`Expert.take_over`; DAgger-style start data). The experts start from a settled
     stand; a diffusion policy's first steps may blend gaits, a state no expert start shows, so the
     data then holds each gait recovering from the policy's own first steps. The policy's ticks are
     history only: never a training target (`trainer.dataset.WindowSampler`)."""
@@ -132,6 +136,8 @@ class CollectConfig:
                 blob["ranges"].pop(key)
         if self.handover is None:  # and those collected before handover starts existed, theirs
             blob.pop("handover")
+        else:  # how the expert takes over is part of what the data shows
+            blob["handover"]["takeover"] = HANDOVER_TAKEOVER
         blob["gaits"] = {n: dataclasses.asdict(GAITS[n]) for n in self.experts}
         blob["goal_ranges"] = {n: GOAL_RANGES[n].as_dict() for n in self.experts}
         blob["feedback_gains"] = dataclasses.asdict(FeedbackGains())
@@ -205,7 +211,7 @@ def run_episode(
             action, acting = driver.act(obs.state, prev_action, goal), HANDOVER_POLICY_ID
         else:
             if tick == policy_ticks > 0:  # take over from wherever the policy left the robot
-                expert.reset(env.truth())
+                expert.take_over(env.truth())
             action, acting = expert.act(env.truth(), goal), expert_id
         rec["state"].append(obs.state)
         rec["action"].append(action)

@@ -53,6 +53,10 @@ class Expert(Protocol):
         """Start an episode from the settled stance described by `truth`."""
         ...
 
+    def take_over(self, truth: TrueState) -> None:
+        """Continue from the motion described by `truth` (a handover from another controller)."""
+        ...
+
     def act(self, truth: TrueState, goal: np.ndarray) -> np.ndarray:
         """Goal (vx m/s, yaw_rate rad/s, height m) -> absolute joint targets (12,) for the next tick."""
         ...

@@ -104,6 +104,18 @@ class ModelBasedGait:
         self._command = None
         self.standing = False
 
+    def take_over(self, truth: TrueState) -> None:
+        """Continue from the motion `truth` describes, as when another controller hands the robot
+        over mid-stride: like `reset`, but the velocity estimate and the slewed command start at the
+        robot's own heading-frame velocity and yaw rate. A plain `reset` would slew from zero and
+        brake a walking robot almost to a stand before it speeds up again."""
+        self.reset(truth)
+        c, s = np.cos(truth.yaw), np.sin(truth.yaw)
+        vw = truth.base_lin_vel_world
+        self._v_filt = np.array([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1]])
+        yaw_rate = float((truth.rotation @ truth.base_ang_vel_body)[2])
+        self._command = np.array([self._v_filt[0], yaw_rate])
+
     def _slew(self, vx: float, yaw_rate: float) -> tuple[float, float]:
         """Rate-limit goal steps so that a jump in the goal does not upset the gait."""
         target = np.array([vx, yaw_rate])

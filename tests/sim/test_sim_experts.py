@@ -1,5 +1,5 @@
 """Every registered expert walks 5 s on nominal dynamics, and its action is finite and folded;
-it stands on a stop goal and walks again after it."""
+it stands on a stop goal and walks again after it, and takes over a walking robot at its speed."""
 
 from __future__ import annotations
 
@@ -59,3 +59,31 @@ def test_stop_goal_stands_then_walks_again(name: str) -> None:
     # The next moving goal restarts the gait at once.
     assert not standing[250:].any()
     assert np.mean(vx[330:]) == pytest.approx(0.5, rel=0.2)
+
+
+@pytest.mark.parametrize("name", ["trot", "pace"])
+def test_take_over_keeps_a_walking_robot_at_speed(name: str) -> None:
+    """A handover mid-stride: `take_over` carries on near the robot's speed (the gait clock still
+    restarts: a short dip), where `reset` (a start from the stand) slews its command from zero and
+    brakes the robot almost to a stop first."""
+    goal = np.array([0.5, 0.0, 0.27])
+
+    def speeds_after_handover(method: str) -> np.ndarray:
+        env = Go1Env()
+        env.reset(seed=2)
+        first = EXPERTS[name]()
+        first.reset(env.truth())
+        for _ in range(100):  # 2 s: walking at the goal's speed
+            env.step(first.act(env.truth(), goal))
+        second = EXPERTS[name]()
+        getattr(second, method)(env.truth())
+        vx = []
+        for tick in range(50):
+            obs = env.step(second.act(env.truth(), goal))
+            assert not obs.fallen, f"{name} fell {tick} ticks after `{method}`"
+            vx.append(obs.base_lin_vel_body[0])
+        return np.array(vx)
+
+    taken_over = speeds_after_handover("take_over")
+    assert taken_over.min() > 0.2 and np.mean(taken_over) == pytest.approx(0.5, rel=0.2)
+    assert speeds_after_handover("reset").min() < 0.1

@@ -96,7 +96,9 @@ def test_handover_collection_is_deterministic_for_a_seed(handed_over, tmp_path: 
         np.testing.assert_array_equal(a.array(key), b.array(key))
 
 
-def test_the_fingerprint_names_the_handover_and_old_configs_keep_theirs(tmp_path: Path) -> None:
+def test_the_fingerprint_names_the_handover_and_its_takeover_and_old_configs_keep_theirs(
+    tmp_path: Path,
+) -> None:
     cfg = _config(tmp_path / "x.zarr", probability=0.5)
     plain = dataclasses.replace(cfg, handover=None)
     assert cfg.fingerprint() != plain.fingerprint()
@@ -115,6 +117,16 @@ def test_the_fingerprint_names_the_handover_and_old_configs_keep_theirs(tmp_path
         ranges=DynamicsRanges(action_noise_probability=0.5),
     )
     assert walk_data.fingerprint() == "822ff7b405d94e35"
+    # go1_walk_handover's recipe does not: its experts took over with `reset`, braking the robot
+    # (ee51dc36b7100f9d); the same command now takes over at speed, which is other data.
+    handover = HandoverConfig(
+        policy="checkpoint:results/eval/history/walk_h16_12m_startpace90_s1.onnx",
+        checkpoint_id="f0a1fc614101eecf",
+        probability=0.33,
+        ticks=(5, 90),
+    )
+    walk_handover = dataclasses.replace(walk_data, transitions=1_500_000, handover=handover)
+    assert walk_handover.fingerprint() not in ("ee51dc36b7100f9d", walk_data.fingerprint())
 
 
 def test_a_policy_that_always_falls_stops_the_shard_instead_of_spinning(tmp_path: Path) -> None:
