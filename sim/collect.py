@@ -44,8 +44,8 @@ MAX_DROPPED_IN_A_ROW = 200  # episodes: past this a shard would never fill, so i
 @dataclass(frozen=True)
 class HandoverConfig:
     """Episodes whose first ticks a learned policy drives before the episode's expert takes over
-    from wherever it left the robot, at its speed (`Expert.take_over`; DAgger-style start data). The experts start from a settled
-    stand; a diffusion policy's first steps may blend gaits, a state no expert start shows, so the
+    from wherever it left the robot, at its speed (`Expert.take_over`; DAgger-style start data).
+    The experts start from a settled stand; a diffusion policy's first steps may blend gaits, a state no expert start shows, so the
     data then holds each gait recovering from the policy's own first steps. The policy's ticks are
     history only: never a training target (`trainer.dataset.WindowSampler`)."""
 

@@ -58,6 +58,13 @@ class FeedbackGains:
                 raise ValueError(f"`{name}` must be finite and >= 0. Got {value}.")
 
 
+def _heading_velocity(truth: TrueState) -> np.ndarray:
+    """(2,) the base's horizontal velocity in the heading frame (forward, left), m/s."""
+    c, s = np.cos(truth.yaw), np.sin(truth.yaw)
+    vw = truth.base_lin_vel_world
+    return np.array([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1]])
+
+
 STOP_COMMAND = 0.05  # m/s and rad/s: a slewed command this small may come to a stand
 
 
@@ -110,9 +117,7 @@ class ModelBasedGait:
         robot's own heading-frame velocity and yaw rate. A plain `reset` would slew from zero and
         brake a walking robot almost to a stand before it speeds up again."""
         self.reset(truth)
-        c, s = np.cos(truth.yaw), np.sin(truth.yaw)
-        vw = truth.base_lin_vel_world
-        self._v_filt = np.array([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1]])
+        self._v_filt = _heading_velocity(truth)
         yaw_rate = float((truth.rotation @ truth.base_ang_vel_body)[2])
         self._command = np.array([self._v_filt[0], yaw_rate])
 
@@ -128,9 +133,7 @@ class ModelBasedGait:
     # ------------------------------------------------------------------ feedback
     def _velocity_commands(self, truth: TrueState, vx_cmd: float, yaw_cmd: float):
         g = self.gains
-        c, s = np.cos(truth.yaw), np.sin(truth.yaw)
-        vw = truth.base_lin_vel_world
-        v_heading = np.array([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1]])
+        v_heading = _heading_velocity(truth)
         self._v_filt += g.velocity_filter * (v_heading - self._v_filt)
         err = vx_cmd - self._v_filt[0]
         self._speed_i = float(np.clip(self._speed_i + g.speed_i * err * self.dt, -0.2, 0.2))
