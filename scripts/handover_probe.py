@@ -4,8 +4,10 @@
 
 Each start: eval seed 7's dynamics draw and reset for trial i of the first goal, the checkpoint
 drives TICKS ticks toward GOAL through `sim.receding_horizon.RecedingHorizon` (as in
-`diffuseloco collect --handover-policy`), then each expert takes over for 6 s; prints its falls
-and the dominant gaits of the trials that stayed up. TICKS 0 is the expert from the stand.
+`diffuseloco collect --handover-policy`), then each expert takes over for 6 s; prints its falls,
+the dominant gaits of the trials that stayed up, and the slowest forward speed of their first
+0.5 s after the handover (median and lowest over the starts: how much the takeover brakes). TICKS 0
+is the expert from the stand.
 """
 
 from __future__ import annotations
@@ -23,11 +25,15 @@ from sim.experts import EXPERTS
 from sim.receding_horizon import RecedingHorizon
 
 EXPERT_TICKS = 300  # 6 s at 50 Hz
+DIP_TICKS = 25  # 0.5 s: the window the slowest speed after the handover is read in
 EVAL_SEED = 7
 
 
-def handover_trial(env, policy, expert_name: str, goal: np.ndarray, ticks: int, i: int) -> str:
-    """The dominant gait after the handover, or 'fell'."""
+def handover_trial(
+    env, policy, expert_name: str, goal: np.ndarray, ticks: int, i: int
+) -> tuple[str, float]:
+    """The dominant gait after the handover, or 'fell', and the slowest forward speed (m/s) of the
+    first DIP_TICKS after it (NaN after a fall)."""
     obs = env.reset(seed=trial_seed(EVAL_SEED, 0, i), dynamics=trial_dynamics(EVAL_SEED, 0, i))
     policy.reset()
     driver, prev = RecedingHorizon(policy), None
@@ -35,17 +41,19 @@ def handover_trial(env, policy, expert_name: str, goal: np.ndarray, ticks: int, 
         prev = driver.act(obs.state, prev, goal)
         obs = env.step(prev)
         if obs.fallen:
-            return "fell"
+            return "fell", float("nan")
     expert = EXPERTS[expert_name]()
     expert.take_over(env.truth())
-    time, contacts = [], []
+    time, contacts, vx = [], [], []
     for _ in range(EXPERT_TICKS):
         obs = env.step(expert.act(env.truth(), goal))
         if obs.fallen:
-            return "fell"
+            return "fell", float("nan")
         time.append(obs.time)
         contacts.append(obs.foot_contacts)
-    return dominant_gait(gait_share(np.array(time) - time[0], np.array(contacts, dtype=bool)))
+        vx.append(obs.base_lin_vel_body[0])
+    share = gait_share(np.array(time) - time[0], np.array(contacts, dtype=bool))
+    return dominant_gait(share), float(np.min(vx[:DIP_TICKS]))
 
 
 def main() -> None:
@@ -61,12 +69,14 @@ def main() -> None:
     goal = np.array([float(x) for x in args.goal.split(",")])
     for ticks in (int(t) for t in args.ticks.split(",")):
         for name in args.experts.split(","):
-            out = Counter(
-                handover_trial(env, policy, name, goal, ticks, i) for i in range(args.starts)
-            )
+            trials = [handover_trial(env, policy, name, goal, ticks, i) for i in range(args.starts)]
+            out = Counter(gait for gait, _ in trials)
             falls = out.pop("fell", 0)
+            slowest = [v for gait, v in trials if gait != "fell"]
+            dip = f", slowest in 0.5 s: median {np.median(slowest):.2f}, lowest {min(slowest):.2f} m/s"
             print(
                 f"{ticks} policy ticks, then {name}: falls {falls}/{args.starts}, gaits {dict(out)}"
+                + (dip if slowest else "")
             )
 
 

@@ -34,10 +34,12 @@ from sim.receding_horizon import RecedingHorizon
 
 logger = logging.getLogger(__name__)
 
-# How a handed-over episode's expert takes over: `Expert.take_over`, at the robot's own speed.
-# Datasets collected before 2026-12-23 (go1_walk_handover, ee51dc36b7100f9d) used `reset`, a start
-# from the stand that braked the walking robot almost to a stop; their fingerprints lack this key.
-HANDOVER_TAKEOVER = "at_speed"
+# How a handed-over episode's expert takes over: `Expert.take_over`, at the robot's own speed, its
+# gait clock set to the stride the feet are in. Datasets collected before 2026-12-23
+# (go1_walk_handover, ee51dc36b7100f9d) used `reset`, a start from the stand that braked the walking
+# robot almost to a stop, and their fingerprints lack this key; go1_walk_takeover (061911df66270151,
+# "at_speed") took over at speed with the clock restarted at the gait's start phase.
+HANDOVER_TAKEOVER = "at_speed_in_stride"
 MAX_DROPPED_IN_A_ROW = 200  # episodes: past this a shard would never fill, so it stops
 
 

@@ -54,7 +54,8 @@ class Expert(Protocol):
         ...
 
     def take_over(self, truth: TrueState) -> None:
-        """Continue from the motion described by `truth` (a handover from another controller)."""
+        """Continue from the motion described by `truth` (a handover from another controller
+        mid-stride): at the robot's speed, in the stride its feet are in."""
         ...
 
     def act(self, truth: TrueState, goal: np.ndarray) -> np.ndarray:

@@ -23,7 +23,7 @@ from sim import constants as consts
 from sim.env import TrueState
 from sim.experts import kinematics as kin
 from sim.experts.base import GoalRange
-from sim.experts.gait import GaitSpec, PhaseScheduler
+from sim.experts.gait import GaitSpec, PhaseScheduler, matching_phase
 from sim.experts.swing import swing_height, swing_position
 from sim.pd import fold_feedforward
 
@@ -63,6 +63,15 @@ def _heading_velocity(truth: TrueState) -> np.ndarray:
     c, s = np.cos(truth.yaw), np.sin(truth.yaw)
     vw = truth.base_lin_vel_world
     return np.array([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1]])
+
+
+def _foot_lift(truth: TrueState) -> tuple[np.ndarray, np.ndarray]:
+    """(4,) each: every foot's height above the ground (m) and its vertical velocity (m/s)."""
+    joint_rate = truth.joint_vel.reshape(4, 3)
+    foot_vel_body = np.einsum("lij,lj->li", kin.foot_jacobians(truth.joint_pos), joint_rate)
+    foot_vel_body += np.cross(truth.base_ang_vel_body, truth.foot_pos_body)
+    lift_rate = truth.base_lin_vel_world[2] + (foot_vel_body @ truth.rotation.T)[:, 2]
+    return truth.foot_pos_world[:, 2] - consts.FOOT_RADIUS, lift_rate
 
 
 STOP_COMMAND = 0.05  # m/s and rad/s: a slewed command this small may come to a stand
@@ -114,12 +123,24 @@ class ModelBasedGait:
     def take_over(self, truth: TrueState) -> None:
         """Continue from the motion `truth` describes, as when another controller hands the robot
         over mid-stride: like `reset`, but the velocity estimate and the slewed command start at the
-        robot's own heading-frame velocity and yaw rate. A plain `reset` would slew from zero and
-        brake a walking robot almost to a stand before it speeds up again."""
+        robot's own heading-frame velocity and yaw rate, and the gait clock at the phase whose
+        planned feet best match the measured ones (`gait.matching_phase`). A plain `reset` would
+        slew from zero and brake a walking robot almost to a stand, and restarting the clock at the
+        gait's start phase would put feet down that are in the air and lift others mid-stance."""
         self.reset(truth)
         self._v_filt = _heading_velocity(truth)
         yaw_rate = float((truth.rotation @ truth.base_ang_vel_body)[2])
         self._command = np.array([self._v_filt[0], yaw_rate])
+        # The clock carries on the stride the feet are in, so the legs in the air keep swinging.
+        lift, lift_rate = _foot_lift(truth)
+        reach = truth.foot_pos_body[:, 0] - NOMINAL_FEET_XY[:, 0]
+        phase = matching_phase(self.gait, lift, lift_rate, reach, self._v_filt[0])
+        self.clock.reset(phase)
+        self._was_stance = self.clock.stance()
+        # The plan runs one tick ahead of the feet (each action is the target for the end of its
+        # tick): restarting the stance sweep from the measured feet would cut the push for a stride.
+        self._feet_xy = truth.foot_pos_body[:, :2] - np.array([self._v_filt[0] * self.dt, 0.0])
+        self._liftoff_xy = self._feet_xy.copy()
 
     def _slew(self, vx: float, yaw_rate: float) -> tuple[float, float]:
         """Rate-limit goal steps so that a jump in the goal does not upset the gait."""

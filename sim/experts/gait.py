@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.experts.swing import smoothstep, swing_height, swing_height_rate
+
 
 @dataclass(frozen=True)
 class GaitSpec:
@@ -49,6 +51,51 @@ PACE = GaitSpec("pace", (0.0, 0.5, 0.0, 0.5), 3.0, 0.75, 0.08, 0.03, start_phase
 BOUND = GaitSpec("bound", (0.0, 0.0, 0.5, 0.5), 3.0, 0.75, 0.08, 0.0, start_phase=0.25)
 PRONK = GaitSpec("pronk", (0.0, 0.0, 0.0, 0.0), 3.5, 0.8, 0.06, 0.0)
 GAITS: dict[str, GaitSpec] = {g.name: g for g in (TROT, PACE, BOUND, PRONK)}
+
+
+def scheduled_feet(gait: GaitSpec, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each leg's planned motion at clock phases `phase` (...,), arrays (..., 4): its swing lift (m)
+    and lift rate (m/s), zero in stance, and where it is along its stride as a fraction of the
+    stride, +0.5 at touch-down (forward) to -0.5 at lift-off, as the controller sweeps and swings it."""
+    leg = (np.asarray(phase, dtype=np.float64)[..., None] + np.array(gait.offsets)) % 1.0
+    swing = leg >= gait.duty
+    s = np.clip((leg - gait.duty) / (1.0 - gait.duty), 0.0, 1.0)
+    lift = np.where(swing, swing_height(s, gait.step_height), 0.0)
+    rate = np.where(swing, swing_height_rate(s, gait.step_height, gait.swing_time), 0.0)
+    along = np.where(swing, smoothstep(s) - 0.5, 0.5 - leg / gait.duty)
+    return lift, rate, along
+
+
+def matching_phase(
+    gait: GaitSpec,
+    lift: np.ndarray,
+    lift_rate: np.ndarray,
+    reach: np.ndarray,
+    speed: float,
+    resolution: int = 200,
+) -> float:
+    """The clock phase whose planned feet best match the feet as measured: each foot's lift above
+    the ground (m), its vertical velocity (m/s) and its reach ahead of its nominal stance point (m),
+    (4,) each, at forward speed `speed` (m/s). Least squares over `resolution` phases, each error in
+    units of the gait's swing apex, peak lift rate and stride. The rate tells a rising foot from a
+    falling one at the same height; the reach tells a foot that has just landed from one about to
+    lift. Used when an expert takes over a robot mid-stride, so that its clock carries on the
+    stride the legs are in instead of restarting it."""
+    phases = np.arange(resolution) / resolution
+    planned_lift, planned_rate, along = scheduled_feet(gait, phases)  # (resolution, 4) each
+    peak_rate = float(swing_height_rate(np.zeros(()), gait.step_height, gait.swing_time))
+    stride = speed * gait.stance_time
+    cost = (
+        ((planned_lift - np.clip(lift, 0.0, None)) / gait.step_height) ** 2
+        + ((planned_rate - lift_rate) / peak_rate) ** 2
+        + ((stride * along - reach) / max(abs(stride), STRIDE_SCALE_MIN)) ** 2
+    )
+    return float(phases[np.argmin(cost.sum(axis=1))])
+
+
+# m: the smallest stride the reach errors are measured in, so that near a stand (no stride to speak
+# of) foot placement noise does not outweigh the lifts.
+STRIDE_SCALE_MIN = 0.05
 
 
 class PhaseScheduler:

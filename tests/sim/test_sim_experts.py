@@ -63,9 +63,8 @@ def test_stop_goal_stands_then_walks_again(name: str) -> None:
 
 @pytest.mark.parametrize("name", ["trot", "pace"])
 def test_take_over_keeps_a_walking_robot_at_speed(name: str) -> None:
-    """A handover mid-stride: `take_over` carries on near the robot's speed (the gait clock still
-    restarts: a short dip), where `reset` (a start from the stand) slews its command from zero and
-    brakes the robot almost to a stop first."""
+    """A handover mid-stride: `take_over` carries on near the robot's speed, where `reset` (a start
+    from the stand) slews its command from zero and brakes the robot almost to a stop first."""
     goal = np.array([0.5, 0.0, 0.27])
 
     def speeds_after_handover(method: str) -> np.ndarray:
@@ -87,3 +86,25 @@ def test_take_over_keeps_a_walking_robot_at_speed(name: str) -> None:
     taken_over = speeds_after_handover("take_over")
     assert taken_over.min() > 0.2 and np.mean(taken_over) == pytest.approx(0.5, rel=0.2)
     assert speeds_after_handover("reset").min() < 0.1
+
+
+@pytest.mark.parametrize("name", ["trot", "pace", "bound"])
+def test_take_over_carries_on_the_stride_the_feet_are_in(name: str) -> None:
+    """Handed a robot that an expert of the same gait was walking, `take_over` sets its clock near
+    that expert's phase from the feet alone (a restart at the start phase is off by up to half a
+    cycle, 0.26 on average here). The measured feet lag the plan by the PD's tracking: measured
+    0.03-0.04 of a cycle on average, at most 0.04 / 0.075 / 0.095 for trot / pace / bound."""
+    goal = np.array([0.5, 0.0, 0.27])
+    env = Go1Env()
+    env.reset(seed=1)
+    walking = EXPERTS[name]()
+    walking.reset(env.truth())
+    errors = []
+    for tick in range(130):
+        env.step(walking.act(env.truth(), goal))
+        if tick >= 100:
+            successor = EXPERTS[name]()
+            successor.take_over(env.truth())
+            gap = abs(successor.clock.phase - walking.clock.phase)
+            errors.append(min(gap, 1.0 - gap))
+    assert np.mean(errors) < 0.06 and np.max(errors) < 0.15, np.round(errors, 3)

@@ -118,7 +118,8 @@ def test_the_fingerprint_names_the_handover_and_its_takeover_and_old_configs_kee
     )
     assert walk_data.fingerprint() == "822ff7b405d94e35"
     # go1_walk_handover's recipe does not: its experts took over with `reset`, braking the robot
-    # (ee51dc36b7100f9d); the same command now takes over at speed, which is other data.
+    # (ee51dc36b7100f9d), nor go1_walk_takeover's (061911df66270151, at speed with the gait clock
+    # restarted); the same command now takes over at speed in the feet's stride, which is other data.
     handover = HandoverConfig(
         policy="checkpoint:results/eval/history/walk_h16_12m_startpace90_s1.onnx",
         checkpoint_id="f0a1fc614101eecf",
@@ -126,7 +127,11 @@ def test_the_fingerprint_names_the_handover_and_its_takeover_and_old_configs_kee
         ticks=(5, 90),
     )
     walk_handover = dataclasses.replace(walk_data, transitions=1_500_000, handover=handover)
-    assert walk_handover.fingerprint() not in ("ee51dc36b7100f9d", walk_data.fingerprint())
+    assert walk_handover.fingerprint() not in (
+        "ee51dc36b7100f9d",
+        "061911df66270151",
+        walk_data.fingerprint(),
+    )
 
 
 def test_a_policy_that_always_falls_stops_the_shard_instead_of_spinning(tmp_path: Path) -> None:
