@@ -7,7 +7,8 @@ drives TICKS ticks toward GOAL through `sim.receding_horizon.RecedingHorizon` (a
 `diffuseloco collect --handover-policy`), then each expert takes over for 6 s; prints its falls,
 the dominant gaits of the trials that stayed up, and the slowest forward speed of their first
 0.5 s after the handover (median and lowest over the starts: how much the takeover brakes). TICKS 0
-is the expert from the stand.
+is the expert from the stand. `--takeover` picks how the expert takes over (`sim.collect.TAKEOVERS`,
+as `collect --handover-takeover`), so that the ways can be compared on the same starts.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from collections import Counter
 import numpy as np
 
 from server.engine_policy import EnginePolicy
+from sim.collect import TAKEOVERS, hand_over
 from sim.evaluation.cli import make_env
 from sim.evaluation.metrics import dominant_gait, gait_share
 from sim.evaluation.suites import trial_dynamics, trial_seed
@@ -30,7 +32,7 @@ EVAL_SEED = 7
 
 
 def handover_trial(
-    env, policy, expert_name: str, goal: np.ndarray, ticks: int, i: int
+    env, policy, expert_name: str, goal: np.ndarray, ticks: int, i: int, takeover: str
 ) -> tuple[str, float]:
     """The dominant gait after the handover, or 'fell', and the slowest forward speed (m/s) of the
     first DIP_TICKS after it (NaN after a fall)."""
@@ -43,7 +45,7 @@ def handover_trial(
         if obs.fallen:
             return "fell", float("nan")
     expert = EXPERTS[expert_name]()
-    expert.take_over(env.truth())
+    hand_over(expert, env.truth(), takeover)
     time, contacts, vx = [], [], []
     for _ in range(EXPERT_TICKS):
         obs = env.step(expert.act(env.truth(), goal))
@@ -63,13 +65,17 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=15)
     parser.add_argument("--experts", default="trot,pace")
     parser.add_argument("--goal", default="0.7,0,0.27")
+    parser.add_argument("--takeover", choices=TAKEOVERS, default=TAKEOVERS[0])
     args = parser.parse_args()
     policy = EnginePolicy.from_path(args.checkpoint)
     env = make_env("")
     goal = np.array([float(x) for x in args.goal.split(",")])
     for ticks in (int(t) for t in args.ticks.split(",")):
         for name in args.experts.split(","):
-            trials = [handover_trial(env, policy, name, goal, ticks, i) for i in range(args.starts)]
+            trials = [
+                handover_trial(env, policy, name, goal, ticks, i, args.takeover)
+                for i in range(args.starts)
+            ]
             out = Counter(gait for gait, _ in trials)
             falls = out.pop("fell", 0)
             slowest = [v for gait, v in trials if gait != "fell"]

@@ -46,6 +46,12 @@ class CollectSettings(Settings):
     )
     handover_probability: float = Field(0.5, description="share of episodes handed over")
     handover_ticks: str = Field("5,50", description="lo,hi: 50 Hz ticks the policy drives")
+    handover_takeover: str = Field(
+        "at_speed_in_stride",
+        description="how the expert takes over: at_speed_in_stride (at the robot's speed, its "
+        "clock in the feet's stride), at_speed (clock restarted) or reset (a start from the "
+        "stand); the older two make earlier datasets again",
+    )
     no_progress: bool = Field(False, description="no progress bar")
 
     @model_validator(mode="after")
@@ -106,6 +112,7 @@ class CollectSettings(Settings):
             checkpoint_id=checkpoint_id,
             probability=self.handover_probability,
             ticks=(bounds[0], bounds[1]),
+            takeover=self.handover_takeover,
         )
 
 

@@ -22,6 +22,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,14 +33,31 @@ from sim.dataset import DATA_KEYS, HANDOVER_POLICY_ID, DatasetAttrs, write_datas
 from sim.randomization import Dynamics, DynamicsRanges, sample_dynamics
 from sim.receding_horizon import RecedingHorizon
 
+if TYPE_CHECKING:
+    from sim.env import TrueState
+    from sim.experts.base import Expert
+
 logger = logging.getLogger(__name__)
 
-# How a handed-over episode's expert takes over: `Expert.take_over`, at the robot's own speed, its
-# gait clock set to the stride the feet are in. Datasets collected before 2026-12-23
-# (go1_walk_handover, ee51dc36b7100f9d) used `reset`, a start from the stand that braked the walking
-# robot almost to a stop, and their fingerprints lack this key; go1_walk_takeover (061911df66270151,
-# "at_speed") took over at speed with the clock restarted at the gait's start phase.
-HANDOVER_TAKEOVER = "at_speed_in_stride"
+# How a handed-over episode's expert takes over, newest first. "at_speed_in_stride":
+# `Expert.take_over`, at the robot's speed with the gait clock set to the stride the feet are in.
+# "at_speed": at its speed, the clock restarted at the gait's start phase (go1_walk_takeover,
+# 061911df66270151). "reset": a start from the stand, which braked a walking robot almost to a stop
+# (go1_walk_handover, ee51dc36b7100f9d, collected before the takeover was named: its fingerprint
+# lacks the key). The older ones stay so that those datasets can be made again.
+TAKEOVERS = ("at_speed_in_stride", "at_speed", "reset")
+
+
+def hand_over(expert: Expert, truth: TrueState, takeover: str = TAKEOVERS[0]) -> None:
+    """Give `expert` the robot `truth` describes, the way `takeover` (one of TAKEOVERS) names."""
+    if takeover not in TAKEOVERS:
+        raise ValueError(f"`takeover` must be one of {TAKEOVERS}. Got {takeover!r}.")
+    if takeover == "reset":
+        expert.reset(truth)
+    else:
+        expert.take_over(truth, in_stride=takeover == "at_speed_in_stride")
+
+
 MAX_DROPPED_IN_A_ROW = 200  # episodes: past this a shard would never fill, so it stops
 
 
@@ -55,6 +73,7 @@ class HandoverConfig:
     checkpoint_id: str  # what `policy` resolved to when the collection was set up
     probability: float = 0.5  # share of episodes that start under the policy
     ticks: tuple[int, int] = (5, 50)  # lo, hi: 50 Hz ticks the policy drives, uniform
+    takeover: str = TAKEOVERS[0]  # how the expert takes over: one of TAKEOVERS
 
     def __post_init__(self) -> None:
         if not 0.0 < self.probability <= 1.0:
@@ -66,6 +85,10 @@ class HandoverConfig:
             )
         if not self.checkpoint_id:
             raise ValueError("`handover.checkpoint_id` must name the policy's weights.")
+        if self.takeover not in TAKEOVERS:
+            raise ValueError(
+                f"`handover.takeover` must be one of {TAKEOVERS}. Got {self.takeover!r}."
+            )
 
 
 @dataclass(frozen=True)
@@ -138,8 +161,8 @@ class CollectConfig:
                 blob["ranges"].pop(key)
         if self.handover is None:  # and those collected before handover starts existed, theirs
             blob.pop("handover")
-        else:  # how the expert takes over is part of what the data shows
-            blob["handover"]["takeover"] = HANDOVER_TAKEOVER
+        elif self.handover.takeover == "reset":  # and those before the takeover was named, theirs
+            blob["handover"].pop("takeover")
         blob["gaits"] = {n: dataclasses.asdict(GAITS[n]) for n in self.experts}
         blob["goal_ranges"] = {n: GOAL_RANGES[n].as_dict() for n in self.experts}
         blob["feedback_gains"] = dataclasses.asdict(FeedbackGains())
@@ -213,7 +236,7 @@ def run_episode(
             action, acting = driver.act(obs.state, prev_action, goal), HANDOVER_POLICY_ID
         else:
             if tick == policy_ticks > 0:  # take over from wherever the policy left the robot
-                expert.take_over(env.truth())
+                hand_over(expert, env.truth(), cfg.handover.takeover)
             action, acting = expert.act(env.truth(), goal), expert_id
         rec["state"].append(obs.state)
         rec["action"].append(action)

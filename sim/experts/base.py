@@ -53,9 +53,9 @@ class Expert(Protocol):
         """Start an episode from the settled stance described by `truth`."""
         ...
 
-    def take_over(self, truth: TrueState) -> None:
+    def take_over(self, truth: TrueState, in_stride: bool = True) -> None:
         """Continue from the motion described by `truth` (a handover from another controller
-        mid-stride): at the robot's speed, in the stride its feet are in."""
+        mid-stride): at the robot's speed and, with `in_stride`, in the stride its feet are in."""
         ...
 
     def act(self, truth: TrueState, goal: np.ndarray) -> np.ndarray:

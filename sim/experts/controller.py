@@ -120,17 +120,20 @@ class ModelBasedGait:
         self._command = None
         self.standing = False
 
-    def take_over(self, truth: TrueState) -> None:
+    def take_over(self, truth: TrueState, in_stride: bool = True) -> None:
         """Continue from the motion `truth` describes, as when another controller hands the robot
         over mid-stride: like `reset`, but the velocity estimate and the slewed command start at the
         robot's own heading-frame velocity and yaw rate, and the gait clock at the phase whose
         planned feet best match the measured ones (`gait.matching_phase`). A plain `reset` would
         slew from zero and brake a walking robot almost to a stand, and restarting the clock at the
-        gait's start phase would put feet down that are in the air and lift others mid-stance."""
+        gait's start phase (what `in_stride=False` keeps, for data collected that way) would put
+        feet down that are in the air and lift others mid-stance."""
         self.reset(truth)
         self._v_filt = _heading_velocity(truth)
         yaw_rate = float((truth.rotation @ truth.base_ang_vel_body)[2])
         self._command = np.array([self._v_filt[0], yaw_rate])
+        if not in_stride:
+            return
         # The clock carries on the stride the feet are in, so the legs in the air keep swinging.
         lift, lift_rate = _foot_lift(truth)
         reach = truth.foot_pos_body[:, 0] - NOMINAL_FEET_XY[:, 0]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from server.engine_policy import EnginePolicy
-from sim.collect import CollectConfig, HandoverConfig, collect, generate_shard
+from sim.collect import TAKEOVERS, CollectConfig, HandoverConfig, collect, generate_shard
 from sim.dataset import HANDOVER_POLICY_ID, LocomotionDataset
 
 WALK = Path(__file__).resolve().parents[2] / "checkpoints" / "go1_walk.onnx"
@@ -117,9 +117,8 @@ def test_the_fingerprint_names_the_handover_and_its_takeover_and_old_configs_kee
         ranges=DynamicsRanges(action_noise_probability=0.5),
     )
     assert walk_data.fingerprint() == "822ff7b405d94e35"
-    # go1_walk_handover's recipe does not: its experts took over with `reset`, braking the robot
-    # (ee51dc36b7100f9d), nor go1_walk_takeover's (061911df66270151, at speed with the gait clock
-    # restarted); the same command now takes over at speed in the feet's stride, which is other data.
+    # The handover recipes of questions 6 and 7 (README) with the takeover each dataset was
+    # collected with hash to their stores' fingerprints; the default takeover is other data.
     handover = HandoverConfig(
         policy="checkpoint:results/eval/history/walk_h16_12m_startpace90_s1.onnx",
         checkpoint_id="f0a1fc614101eecf",
@@ -127,11 +126,18 @@ def test_the_fingerprint_names_the_handover_and_its_takeover_and_old_configs_kee
         ticks=(5, 90),
     )
     walk_handover = dataclasses.replace(walk_data, transitions=1_500_000, handover=handover)
-    assert walk_handover.fingerprint() not in (
-        "ee51dc36b7100f9d",
-        "061911df66270151",
-        walk_data.fingerprint(),
-    )
+    fingerprints = {
+        takeover: dataclasses.replace(
+            walk_handover, handover=dataclasses.replace(handover, takeover=takeover)
+        ).fingerprint()
+        for takeover in TAKEOVERS
+    }
+    assert fingerprints["reset"] == "ee51dc36b7100f9d"  # go1_walk_handover
+    assert fingerprints["at_speed"] == "061911df66270151"  # go1_walk_takeover
+    assert walk_handover.fingerprint() == fingerprints["at_speed_in_stride"]
+    assert len({*fingerprints.values(), walk_data.fingerprint()}) == 4
+    with pytest.raises(ValueError, match="takeover"):
+        dataclasses.replace(handover, takeover="brake")
 
 
 def test_a_policy_that_always_falls_stops_the_shard_instead_of_spinning(tmp_path: Path) -> None:
@@ -174,7 +180,9 @@ def test_collect_settings_name_the_handover_weights_and_refuse_bad_ones(tmp_path
     cfg = CollectSettings(
         out="x.zarr", handover_policy=spec, handover_probability=0.3, handover_ticks="2,20"
     ).collect_config()
-    assert cfg.handover == HandoverConfig(spec, _walk_id(), 0.3, (2, 20))
+    assert cfg.handover == HandoverConfig(spec, _walk_id(), 0.3, (2, 20), "at_speed_in_stride")
+    older = CollectSettings(out="x.zarr", handover_policy=spec, handover_takeover="at_speed")
+    assert older.collect_config().handover.takeover == "at_speed"
     assert CollectSettings(out="x.zarr").collect_config().handover is None
     corrupt = tmp_path / "corrupt.onnx"
     corrupt.write_bytes(b"not a model")
@@ -183,6 +191,33 @@ def test_collect_settings_name_the_handover_weights_and_refuse_bad_ones(tmp_path
         ({"handover_policy": f"checkpoint:{corrupt}"}, "corrupt.onnx"),
         ({"handover_policy": spec, "handover_ticks": "5"}, "lo,hi"),
         ({"handover_policy": spec, "handover_probability": 1.5}, "probability"),
+        ({"handover_policy": spec, "handover_takeover": "brake"}, "takeover"),
     ]:
         with pytest.raises(ValueError, match=match):
             CollectSettings(out="x.zarr", **bad)
+
+
+def test_hand_over_takes_over_the_way_each_takeover_names() -> None:
+    """Only the newest takeover sets the clock from the feet; the older two restart it at the
+    gait's start phase, as the datasets collected with them did."""
+    from sim.collect import hand_over
+    from sim.env import Go1Env
+    from sim.experts import EXPERTS
+
+    env = Go1Env()
+    env.reset(seed=0)
+    walking = EXPERTS["trot"]()
+    walking.reset(env.truth())
+    for _ in range(107):  # mid-stride, far from the start phase
+        env.step(walking.act(env.truth(), np.array([0.5, 0.0, 0.27])))
+    phases = {}
+    for takeover in TAKEOVERS:
+        expert = EXPERTS["trot"]()
+        hand_over(expert, env.truth(), takeover)
+        phases[takeover] = expert.clock.phase
+    start = EXPERTS["trot"]().gait.start_phase
+    assert phases["at_speed"] == phases["reset"] == start
+    gap = abs(phases["at_speed_in_stride"] - walking.clock.phase)
+    assert min(gap, 1.0 - gap) < 0.1 < abs(walking.clock.phase - start)
+    with pytest.raises(ValueError, match="takeover"):
+        hand_over(EXPERTS["trot"](), env.truth(), "brake")
