@@ -53,11 +53,22 @@ PRONK = GaitSpec("pronk", (0.0, 0.0, 0.0, 0.0), 3.5, 0.8, 0.06, 0.0)
 GAITS: dict[str, GaitSpec] = {g.name: g for g in (TROT, PACE, BOUND, PRONK)}
 
 
+# m: the smallest stride the reach errors are measured in, so that near a stand (no stride to speak
+# of) foot placement noise does not outweigh the lifts.
+STRIDE_SCALE_MIN = 0.05
+
+
+def leg_phases(gait: GaitSpec, phase: np.ndarray | float) -> np.ndarray:
+    """Each leg's phase in its own cycle at clock phase(s) `phase` (...,): (..., 4); stance below
+    `gait.duty`."""
+    return (np.asarray(phase, dtype=np.float64)[..., None] + np.array(gait.offsets)) % 1.0
+
+
 def scheduled_feet(gait: GaitSpec, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each leg's planned motion at clock phases `phase` (...,), arrays (..., 4): its swing lift (m)
     and lift rate (m/s), zero in stance, and where it is along its stride as a fraction of the
     stride, +0.5 at touch-down (forward) to -0.5 at lift-off, as the controller sweeps and swings it."""
-    leg = (np.asarray(phase, dtype=np.float64)[..., None] + np.array(gait.offsets)) % 1.0
+    leg = leg_phases(gait, phase)
     swing = leg >= gait.duty
     s = np.clip((leg - gait.duty) / (1.0 - gait.duty), 0.0, 1.0)
     lift = np.where(swing, swing_height(s, gait.step_height), 0.0)
@@ -93,11 +104,6 @@ def matching_phase(
     return float(phases[np.argmin(cost.sum(axis=1))])
 
 
-# m: the smallest stride the reach errors are measured in, so that near a stand (no stride to speak
-# of) foot placement noise does not outweigh the lifts.
-STRIDE_SCALE_MIN = 0.05
-
-
 class PhaseScheduler:
     """A phase clock: leg i is in stance while (phase + offset_i) mod 1 < duty.
 
@@ -107,7 +113,6 @@ class PhaseScheduler:
     def __init__(self, gait: GaitSpec, phase: float = 0.0) -> None:
         self.gait = gait
         self.phase = phase % 1.0
-        self._offsets = np.array(gait.offsets)
 
     def reset(self, phase: float = 0.0) -> None:
         self.phase = phase % 1.0
@@ -116,7 +121,7 @@ class PhaseScheduler:
         self.phase = (self.phase + self.gait.frequency * dt) % 1.0
 
     def leg_phases(self) -> np.ndarray:
-        return (self.phase + self._offsets) % 1.0  # (4,)
+        return leg_phases(self.gait, self.phase)  # (4,)
 
     def stance(self) -> np.ndarray:
         """(4,) bool, legs scheduled in stance."""
