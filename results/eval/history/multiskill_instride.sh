@@ -26,16 +26,7 @@ if [[ ${SKIP_TRAIN:-0} != 1 ]]; then
       $pace --batch-size 256 --num-threads 1 --seed $seed --no-progress
   [ -f $onnx ] || $dl export $run --out $onnx
 fi
-claim() {  # OUT_STEM: true when this copy should produce OUT_STEM.json
-  [ ! -f $r/$1.json ] && mkdir $r/$1.lock 2>/dev/null
-}
-evaluate() {  # OUT_STEM ARGS...
-  local out=$1; shift
-  if claim $out; then
-    $dl eval --policy checkpoint:$onnx "$@" --json $r/$out.json > $r/$out.md
-    rmdir $r/$out.lock
-  fi
-}
+source $r/claimed_eval.sh
 for s in 3 4 5; do evaluate ${tag}_start_forward_0.7_seed$s --goal 0.7,0,0.27 --trials 40 --seed $s; done
 for s in 0 1 2; do evaluate ${tag}_transitions_seed$s --suite transitions --trials 5 --seed $s; done
 for s in 0 1 2 3 4 5 6; do evaluate ${tag}_seed$s --suite paper --trials 10 --seed $s; done

@@ -12,16 +12,7 @@ r=results/eval/history
 dl=.venv/bin/diffuseloco
 onnx=${1:?checkpoint}
 tag=${2:?tag of the result files}
-claim() {  # OUT_STEM: true when this copy should produce OUT_STEM.json
-  [ ! -f $r/$1.json ] && mkdir $r/$1.lock 2>/dev/null
-}
-evaluate() {  # OUT_STEM ARGS...
-  local out=$1; shift
-  if claim $out; then
-    $dl eval --policy checkpoint:$onnx "$@" --json $r/$out.json > $r/$out.md
-    rmdir $r/$out.lock
-  fi
-}
+source $r/claimed_eval.sh
 for s in 3 4; do evaluate ${tag}_start_forward_0.7_seed$s --goal 0.7,0,0.27 --trials 40 --seed $s; done
 for s in 0 1 2 3 4 5 6; do evaluate ${tag}_seed$s --suite paper --trials 10 --seed $s; done
 for s in 0 1 2; do
