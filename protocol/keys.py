@@ -19,7 +19,7 @@ _PREFIX_PATTERN = re.compile(r"^[A-Za-z0-9_.\-]+(/[A-Za-z0-9_.\-]+)*$")
 
 def validate_id(value: object, what: str = "robot_id") -> str:
     """Return `value` if it is a valid robot/server id, else raise ProtocolError(BAD_ROBOT_ID)."""
-    if not isinstance(value, str) or not ID_PATTERN.match(value):
+    if not isinstance(value, str) or not ID_PATTERN.fullmatch(value):
         raise ProtocolError(
             ErrorCode.BAD_ROBOT_ID,
             f"`{what}` must match {ID_PATTERN.pattern}. Got {value!r:.80}.",
@@ -34,7 +34,7 @@ class KeySpace:
     prefix: str = DEFAULT_PREFIX
 
     def __post_init__(self) -> None:
-        if not _PREFIX_PATTERN.match(self.prefix):
+        if not _PREFIX_PATTERN.fullmatch(self.prefix):
             raise ValueError(f"`prefix` must be slash-separated plain chunks. Got {self.prefix!r}.")
 
     # Inference: queryable on the server (wildcard), `get` from each robot.

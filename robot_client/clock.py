@@ -64,12 +64,10 @@ class RealTimeClock:
         self.max_lag_periods = max_lag_periods
         self._monotonic, self._wall, self._sleep = monotonic, wall, sleep
         self._t0_mono = 0.0
-        self._t0_wall = 0.0
         self.overruns = 0
 
     def start(self) -> None:
         self._t0_mono = self._monotonic()
-        self._t0_wall = self._wall()
 
     def wait_for_tick(self, index: int) -> float:
         target = self._t0_mono + index * self.period
@@ -83,11 +81,12 @@ class RealTimeClock:
         if lag > self.max_lag_periods * self.period:
             # Far behind (a stall): re-anchor instead of bursting through the missed ticks.
             self._t0_mono += lag
-            self._t0_wall += lag
         return lag
 
     def deadline(self, index: int) -> float:
-        return self._t0_wall + index * self.period
+        # The wall clock is read now, not once at start: an NTP step after start (a robot that
+        # boots unsynced) would otherwise leave every later deadline in the old time frame.
+        return self._wall() + (self._t0_mono + index * self.period - self._monotonic())
 
     def query_timeout(self, horizon: int) -> float:
         return max(0.05, (horizon + 1) * self.period)

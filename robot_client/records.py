@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+
+# Round trips kept for the percentiles: one hour at 50 Hz. A run with no end (`--duration 0`)
+# would otherwise grow by one float per reply and series for as long as the robot walks.
+LATENCY_WINDOW = 180_000
+
+
+def _latency_window() -> deque[float]:
+    return deque(maxlen=LATENCY_WINDOW)
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,8 +59,10 @@ class RunSummary:
     errors: dict[str, int] = field(default_factory=dict)  # by error code
     mode_ticks: dict[str, int] = field(default_factory=dict)
     mode_changes: dict[str, int] = field(default_factory=dict)
-    latencies_ms: list[float] = field(default_factory=list)  # request sent -> reply received
-    server_ms: list[float] = field(default_factory=list)  # queue_ms + infer_ms the server reports
+    # The last LATENCY_WINDOW replies: request sent -> reply received, and the queue_ms + infer_ms
+    # the server reports.
+    latencies_ms: deque[float] = field(default_factory=_latency_window)
+    server_ms: deque[float] = field(default_factory=_latency_window)
     distance_m: float = 0.0  # path length of the base in the horizontal plane
     displacement_m: float = 0.0  # sum over episodes of the straight-line distance start -> end
     wall_s: float = 0.0
@@ -67,7 +78,8 @@ class RunSummary:
         return self.deadline_misses / due if due > 0 else 0.0
 
     def latency_percentiles(self, server: bool = False) -> dict[str, float]:
-        """p50/p90/p99/max of the round trips (or of the server's own queue + inference time)."""
+        """p50/p90/p99/max of the last LATENCY_WINDOW round trips (or of the server's own queue +
+        inference time)."""
         values = self.server_ms if server else self.latencies_ms
         if not values:
             return {}

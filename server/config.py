@@ -110,7 +110,7 @@ class ServerSettings(ZenohSettings):
     iree_cache_dir: str = Field(
         "", description="where --backend iree keeps compiled checkpoints (default ~/.cache)"
     )
-    seed: int = Field(0, description="base seed of the per-robot noise generators")
+    seed: int = Field(0, ge=0, description="base seed of the per-robot noise generators")
     deadline_slack_ms: float = Field(
         0.0, ge=0.0, description="tolerated robot/server clock skew, ms"
     )

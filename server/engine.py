@@ -125,6 +125,10 @@ class NoiseSource:
     """
 
     def __init__(self, seed: int = 0) -> None:
+        # numpy seeds only with non-negative integers; refusing here keeps a bad seed from
+        # turning every later request into an INTERNAL error.
+        if seed < 0:
+            raise ValueError(f"`seed` must be >= 0. Got {seed}.")
         self.seed = seed
 
     def draw(self, robot_id: str, seq: int, shape: tuple[int, ...]) -> np.ndarray:

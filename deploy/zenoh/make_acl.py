@@ -216,7 +216,7 @@ def generate(
 ) -> dict[str, str]:
     """Write every file into `out`; returns user -> password."""
     for robot in robots:
-        if not ID_PATTERN.match(robot) or robot in RESERVED:
+        if not ID_PATTERN.fullmatch(robot) or robot in RESERVED:
             raise ValueError(f"robot id {robot!r} is not a valid id or is reserved ({RESERVED})")
     if len(set(robots)) != len(robots):
         raise ValueError(f"robot ids repeat: {robots}")

@@ -173,7 +173,7 @@ def test_make_acl_keeps_passwords_and_refuses_bad_ids(deploy: Any, tmp_path: Pat
     first = make_acl.generate(tmp_path, ["go1-0"])
     again = make_acl.generate(tmp_path, ["go1-0", "go1-1"])
     assert again["go1-0"] == first["go1-0"] and again["server"] == first["server"]
-    for bad in (["server"], ["go1/0"], ["*"], ["a", "a"]):
+    for bad in (["server"], ["go1/0"], ["*"], ["a", "a"], ["go1-0\n"]):
         with pytest.raises(ValueError):
             make_acl.generate(tmp_path / "bad", bad)
     assert make_acl.main(["--robots", "go1-0", "--out", str(tmp_path / "cli")]) == 0

@@ -33,13 +33,17 @@ def test_keys_under_one_prefix() -> None:
     assert keys.robot_id_from(keys.infer("go1-8")) == "go1-8"
 
 
-@pytest.mark.parametrize("bad", ["", "a/b", "*", "**", "a b", "$x", "é", "x" * 65, "-a"])
+@pytest.mark.parametrize(
+    "bad", ["", "a/b", "*", "**", "a b", "$x", "é", "x" * 65, "-a", "go1\n", "go1-0\n"]
+)
 def test_ids_cannot_inject_key_syntax(bad: str) -> None:
     with pytest.raises(ProtocolError):
         KeySpace().infer(bad)
 
 
 def test_bad_config_is_refused() -> None:
+    with pytest.raises(ValueError, match="prefix"):
+        KeySpace("fleet\n")  # `$` alone would let a trailing newline through
     with pytest.raises(ValueError, match="mode"):
         ZenohConfig(mode="bogus")
     with pytest.raises(ValueError, match="endpoints"):

@@ -13,13 +13,14 @@ from robot_client.transport import Received, ReplyInbox
 class FakeTime:
     def __init__(self) -> None:
         self.now = 100.0
+        self.wall_step = 0.0  # an NTP step: moves the wall clock only
         self.slept: list[float] = []
 
     def monotonic(self) -> float:
         return self.now
 
     def wall(self) -> float:
-        return 1_700_000_000.0 + self.now
+        return 1_700_000_000.0 + self.now + self.wall_step
 
     def sleep(self, seconds: float) -> None:
         self.slept.append(seconds)
@@ -39,6 +40,18 @@ def test_real_time_paces_ticks_and_sets_deadlines() -> None:
     assert ft.slept[-1] == pytest.approx(0.006)  # period 0.01 s at 2x
     assert clock.deadline(5) == pytest.approx(start_wall + 0.05)
     assert clock.query_timeout(4) == pytest.approx(0.05)
+
+
+def test_real_time_deadlines_follow_a_wall_clock_step() -> None:
+    # A robot that boots before NTP syncs: its wall clock jumps after start, its monotonic does not.
+    ft = FakeTime()
+    clock = RealTimeClock(0.02, monotonic=ft.monotonic, wall=ft.wall, sleep=ft.sleep)
+    clock.start()
+    before = clock.deadline(10)
+    ft.wall_step = 3600.0
+    assert clock.deadline(10) == pytest.approx(before + 3600.0)
+    ft.now += 0.1  # time passing on both clocks leaves a tick's deadline where it was
+    assert clock.deadline(10) == pytest.approx(before + 3600.0)
 
 
 def test_real_time_counts_overruns_and_reanchors_after_a_stall() -> None:

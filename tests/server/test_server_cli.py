@@ -109,6 +109,8 @@ def test_settings_precedence(monkeypatch: pytest.MonkeyPatch) -> None:
         ServerSettings(max_batch=0)
     with pytest.raises(ValidationError, match="providers"):
         ServerSettings(providers="tpu")
+    with pytest.raises(ValidationError, match="seed"):
+        ServerSettings(seed=-1)
     monkeypatch.delenv("DIFFUSELOCO_API_TOKEN")
     with pytest.raises(ValidationError, match="insecure-local"):
         ServerSettings()

@@ -140,6 +140,8 @@ def test_noise_is_a_function_of_seed_robot_and_seq() -> None:
     assert not np.array_equal(x, a.draw("r2", 5, (3, 4, 12)))
     assert not np.array_equal(x, NoiseSource(seed=8).draw("r1", 5, (3, 4, 12)))
     assert x.dtype == np.float32
+    with pytest.raises(ValueError, match="seed"):  # numpy would refuse it at the first request
+        NoiseSource(seed=-1)
 
 
 def test_provider_fallback_keeps_cpu() -> None:
