@@ -29,6 +29,9 @@ INFERENCE_GRAPHS: tuple[str, ...] = ("fused", "traced")
 # (DynamicQuantizeLinear + MatMulInteger, per-channel s8 weights). Both lossy.
 WEIGHT_FORMS: tuple[str, ...] = ("fp32", "int8", "int8dyn")
 MAX_SAMPLING_STEPS = 10_000
+# Deepest nesting a document may have (the exporter writes 3 levels). Deeper ones are hostile: they
+# pass the per-key checks but break the JSON serializers of the control surface.
+MAX_METADATA_DEPTH = 16
 
 
 class CheckpointMetadataError(ValueError):
@@ -36,7 +39,24 @@ class CheckpointMetadataError(ValueError):
 
 
 def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer beyond the float range
+        return False
+
+
+def _depth(doc: Any) -> int:
+    """Nesting depth of a decoded JSON value (a scalar is 0), without recursion."""
+    deepest, stack = 0, [(doc, 0)]
+    while stack:
+        value, level = stack.pop()
+        children = value.values() if isinstance(value, Mapping) else value
+        if isinstance(value, Mapping | list | tuple):
+            deepest = max(deepest, level + 1)
+            stack.extend((child, level + 1) for child in children)
+    return deepest
 
 
 @dataclass(frozen=True)
@@ -181,6 +201,10 @@ class CheckpointMetadata:
             raise CheckpointMetadataError("metadata must be a JSON object")
         if "extra" in doc:
             raise CheckpointMetadataError("metadata key `extra` is reserved")
+        if _depth(doc) > MAX_METADATA_DEPTH:
+            raise CheckpointMetadataError(
+                f"metadata is nested deeper than {MAX_METADATA_DEPTH} levels"
+            )
         fields = {f.name for f in dataclasses.fields(cls) if f.name != "extra"}
         missing = [k for k in CHECKPOINT_METADATA_KEYS if k not in doc]
         if missing:
@@ -193,8 +217,8 @@ class CheckpointMetadata:
     def from_json(cls, text: str) -> CheckpointMetadata:
         try:
             doc = json.loads(text)
-        except ValueError as exc:
-            raise CheckpointMetadataError(f"metadata is not valid JSON: {exc}") from exc
+        except (ValueError, RecursionError) as exc:  # RecursionError: hostile nesting
+            raise CheckpointMetadataError(f"metadata is not valid JSON: {exc!s:.200}") from exc
         return cls.from_dict(doc)
 
     def to_dict(self) -> dict[str, Any]:

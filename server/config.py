@@ -163,11 +163,18 @@ class ServerSettings(ZenohSettings):
     @field_validator("api_token")
     @classmethod
     def _non_empty_token(cls, value: SecretStr | None) -> SecretStr | None:
-        if value is not None and not value.get_secret_value():
+        if value is None:
             return None
-        if value is not None and len(value.get_secret_value()) < 8:
+        # A token read from a secret file ends in a newline that no Authorization header can
+        # carry: strip the ends, and refuse whitespace inside, which no header could match either.
+        token = value.get_secret_value().strip()
+        if not token:
+            return None
+        if len(token) < 8:
             raise ValueError("`api_token` must be at least 8 characters.")
-        return value
+        if any(c.isspace() for c in token):
+            raise ValueError("`api_token` must not contain whitespace.")
+        return SecretStr(token)
 
     @model_validator(mode="after")
     def _token_or_insecure(self) -> ServerSettings:

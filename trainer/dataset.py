@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from protocol import go1
 from protocol.spaces import is_stop_goal
 from sim.dataset import HANDOVER_POLICY_ID, DatasetAttrs
 from sim.dataset import LocomotionDataset as DatasetStore
@@ -160,6 +161,9 @@ def load_zarr(path: str | Path, experts: tuple[str, ...] | None = None) -> Locom
             # The subset is a different dataset: its fingerprint says so.
             fingerprint=f"{meta.fingerprint or ''}:{'+'.join(experts)}",
         )
+    if meta.goal_ranges is not None:
+        default = meta.default_goal or go1.DEFAULT_GOAL
+        meta = dataclasses.replace(meta, goal_ranges=with_default_goal(meta.goal_ranges, default))
     return LocomotionDataset(
         states=states,
         actions=actions,
@@ -169,6 +173,21 @@ def load_zarr(path: str | Path, experts: tuple[str, ...] | None = None) -> Locom
         meta=meta,
         expert_ids=expert_ids,
     )
+
+
+def with_default_goal(
+    goal_ranges: dict[str, Any], default_goal: dict[str, float]
+) -> dict[str, list[float]]:
+    """The goal ranges a checkpoint enforces, widened to hold the default goal (the stand).
+
+    Every episode starts and stops at the stand whatever its experts' own ranges (pace's and
+    bound's start above 0 m/s), and the checkpoint metadata refuses a default goal outside its
+    ranges: without this a pace-only run would train for hours and then fail to export."""
+    out = {}
+    for name, (lo, hi) in goal_ranges.items():
+        stand = default_goal.get(name)
+        out[name] = [lo, hi] if stand is None else [min(lo, stand), max(hi, stand)]
+    return out
 
 
 def split_episodes(

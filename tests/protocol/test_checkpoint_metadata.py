@@ -63,6 +63,8 @@ def test_typed_fields_are_normalized() -> None:
         ({"dataset_fingerprint": 7}, "`dataset_fingerprint`"),
         ({"train_config": []}, "`train_config`"),
         ({"extra": {}}, "reserved"),
+        ({"pd_gains": {"kp": 10**400, "kd": 1.5}}, "`pd_gains`"),  # beyond float: no OverflowError
+        ({"train_config": {"a": json.loads("[" * 40 + "]" * 40)}}, "nested deeper"),
     ],
 )
 def test_bad_documents_name_the_key(change: dict, needle: str) -> None:
@@ -72,7 +74,13 @@ def test_bad_documents_name_the_key(change: dict, needle: str) -> None:
 
 
 @pytest.mark.parametrize(
-    ("text", "needle"), [("{", "not valid JSON"), ("[1]", "JSON object"), ("{}", "missing keys")]
+    ("text", "needle"),
+    [
+        ("{", "not valid JSON"),
+        ("[1]", "JSON object"),
+        ("{}", "missing keys"),
+        ('{"a":' * 200_000, "not valid JSON"),  # deep enough to overflow the parser's stack
+    ],
 )
 def test_bad_json(text: str, needle: str) -> None:
     with pytest.raises(CheckpointMetadataError, match=needle):

@@ -19,7 +19,7 @@ from server.errors import (
     StorageError,
     UploadTooLarge,
 )
-from tests.support.onnx_models import build_checkpoint
+from tests.support.onnx_models import build_checkpoint, default_metadata
 
 FAST = EngineConfig(warmup_runs=0)
 
@@ -30,9 +30,13 @@ def _files(directory: Path) -> set[str]:
 
 def test_list_describes_every_checkpoint(ckpt_dir: Path) -> None:
     (ckpt_dir / "junk.onnx").write_bytes(b"junk")
+    # Hostile metadata that once escaped the validation (OverflowError) and broke every listing.
+    hostile = {**default_metadata(), "pd_gains": {"kp": 10**400, "kd": 1.0}}
+    build_checkpoint(ckpt_dir / "hostile.onnx", metadata=hostile)
     registry = CheckpointRegistry(ckpt_dir, FAST)
     infos = {i.name: i for i in registry.list()}
-    assert set(infos) == {"a.onnx", "b.onnx", "junk.onnx"}
+    assert set(infos) == {"a.onnx", "b.onnx", "junk.onnx", "hostile.onnx"}
+    assert "pd_gains" in infos["hostile.onnx"].metadata["invalid"]
     assert infos["a.onnx"].metadata["history"] == 4
     assert infos["a.onnx"].checkpoint_id != infos["b.onnx"].checkpoint_id
     assert "invalid" in infos["junk.onnx"].metadata

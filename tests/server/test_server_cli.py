@@ -111,6 +111,11 @@ def test_settings_precedence(monkeypatch: pytest.MonkeyPatch) -> None:
         ServerSettings(providers="tpu")
     with pytest.raises(ValidationError, match="seed"):
         ServerSettings(seed=-1)
+    with pytest.raises(ValidationError, match="whitespace"):
+        ServerSettings(api_token="two words here")
+    from_file = ServerSettings(api_token="secret-token-123\n")  # as a secret file holds it
+    assert from_file.api_token is not None
+    assert from_file.api_token.get_secret_value() == "secret-token-123"
     monkeypatch.delenv("DIFFUSELOCO_API_TOKEN")
     with pytest.raises(ValidationError, match="insecure-local"):
         ServerSettings()

@@ -125,7 +125,10 @@ def test_expert_subset_keeps_whole_episodes(tmp_path) -> None:
     subset = load_zarr(path, ("pace",))
     np.testing.assert_array_equal(subset.episode_ends, [16, 32])
     np.testing.assert_array_equal(subset.states[:16], arrays["state"][16:32])
-    assert subset.attrs["goal_ranges"]["vx"] == [0.1, 0.6]
+    # Pace's own range, widened down to the stand (0 m/s) that every episode starts and stops at,
+    # so the checkpoint can export and accept its default goal.
+    assert subset.attrs["goal_ranges"]["vx"] == [0.0, 0.6]
+    assert subset.attrs["goal_ranges"]["yaw_rate"] == [-0.4, 0.4]
     assert subset.fingerprint.endswith(":pace")
     with pytest.raises(ValueError, match="not in"):
         load_zarr(path, ("bound",))
