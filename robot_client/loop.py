@@ -45,6 +45,14 @@ _Q = slice(0, NUM_JOINTS)  # joint positions in the state vector
 _QD = slice(NUM_JOINTS, 2 * NUM_JOINTS)  # joint velocities
 
 
+def episode_randomness(seed: int) -> tuple[np.random.Generator, int]:
+    """The dynamics generator and the env seed (kick timing, sensor noise) of one episode, from
+    independent child streams: seeded alike, the env's first kick-timing draw would reuse the
+    number that switched kicks on, so the first kick would always come early."""
+    dynamics_seq, env_seq = np.random.SeedSequence(seed).spawn(2)
+    return np.random.default_rng(dynamics_seq), int(env_seq.generate_state(1)[0])
+
+
 @dataclass(frozen=True)
 class _Pending:
     tick: int
@@ -232,13 +240,9 @@ class RobotClient:
         from sim.randomization import Dynamics, sample_dynamics
 
         self.episode += 1
-        seed = self.config.seed + self.episode
-        dynamics = (
-            sample_dynamics(np.random.default_rng(seed))
-            if self.config.randomize
-            else Dynamics.nominal()
-        )
-        self._obs = self.env.reset(seed=seed, dynamics=dynamics)
+        dynamics_rng, env_seed = episode_randomness(self.config.seed + self.episode)
+        dynamics = sample_dynamics(dynamics_rng) if self.config.randomize else Dynamics.nominal()
+        self._obs = self.env.reset(seed=env_seed, dynamics=dynamics)
         self._t = 0
         self._prev_action = self.stand_action.copy()
         self.buffer.clear()

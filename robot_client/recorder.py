@@ -5,7 +5,10 @@
 Subscribes to every robot's `state` channel (s_t, the a_t applied after it, g_t, tick, episode) and
 `telemetry` channel, and appends one dataset episode per (robot, episode). A gap in the ticks (a lost
 sample, or a robot that restarted and reuses an episode number) closes the episode and opens a new
-one, so every stored row still pairs s_t with the a_t that followed it.
+one, so every stored row still pairs s_t with the a_t that followed it. An episode that starts
+after the robot's tick 0 (the recorder joined late, or a sample was lost) has no real history
+before its first row: its first MAX_HISTORY rows are marked history-only (data/expert_id -1), so a
+trainer never pads them as if the robot had just reset.
 
 Fields the robot does not publish are filled as documented in the store's attrs (`goal_ranges` is
 the span of the goals actually recorded, `default_goal` the robot's stand-in-place goal):
@@ -26,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from protocol.codec import decode
+from protocol.codec import MAX_HISTORY, decode
 from protocol.errors import ProtocolError
 from protocol.keys import KeySpace
 from protocol.messages import RobotState, Telemetry
@@ -53,6 +56,17 @@ class _Segment:
 
     def __len__(self) -> int:
         return len(self.ticks)
+
+
+def _expert_ids(seg: _Segment, robot_index: int) -> np.ndarray:
+    """data/expert_id of one recorded episode: the robot's index, except that an episode joined
+    after tick 0 keeps its first MAX_HISTORY rows as history only (its real past is unknown)."""
+    from sim.dataset import HISTORY_ONLY_ID
+
+    ids = np.full(len(seg), robot_index, np.int32)
+    if seg.ticks[0] != 0:
+        ids[:MAX_HISTORY] = HISTORY_ONLY_ID
+    return ids
 
 
 class EpisodeRecorder:
@@ -113,7 +127,7 @@ class EpisodeRecorder:
             "state": [np.stack(s.states) for s in episodes],
             "action": [np.stack(s.actions) for s in episodes],
             "goal": [np.stack(s.goals) for s in episodes],
-            "expert_id": [np.full(len(s), i, np.int32) for s, i in zip(episodes, ids, strict=True)],
+            "expert_id": [_expert_ids(s, i) for s, i in zip(episodes, ids, strict=True)],
             "foot_contacts": [np.stack(s.contacts) for s in episodes],
             "base_lin_vel": [np.stack(s.lin_vel) for s in episodes],
             "base_ang_vel_true": [np.stack(s.ang_vel) for s in episodes],

@@ -29,7 +29,7 @@ import numpy as np
 from protocol import go1
 from protocol.spaces import CONTROL_DT
 from sim import constants as consts
-from sim.dataset import DATA_KEYS, HANDOVER_POLICY_ID, DatasetAttrs, write_dataset
+from sim.dataset import DATA_KEYS, HISTORY_ONLY_ID, DatasetAttrs, write_dataset
 from sim.randomization import Dynamics, DynamicsRanges, sample_dynamics
 from sim.receding_horizon import RecedingHorizon
 
@@ -197,7 +197,7 @@ def run_episode(
 ):
     """Roll out one episode starting with `experts[expert_id]`; returns (arrays, fell_under,
     dynamics) with the pre-fall margin already dropped. `arrays["expert_id"]` says who acted at each
-    tick (`HANDOVER_POLICY_ID` for `handover_policy`, which drives the first ticks of a share of the
+    tick (`HISTORY_ONLY_ID` for `handover_policy`, which drives the first ticks of a share of the
     episodes when `cfg.handover` is set; an episode left with no expert tick is emptied);
     `fell_under` is who acted when the robot fell, None if it did not."""
     dynamics = sample_dynamics(rng, cfg.ranges)
@@ -233,7 +233,7 @@ def run_episode(
                 goal = _sample_goal(rng, cfg, expert.goal_range)
                 next_goal += round(rng.uniform(*cfg.goal_interval) / CONTROL_DT)
         if tick < policy_ticks:
-            action, acting = driver.act(obs.state, prev_action, goal), HANDOVER_POLICY_ID
+            action, acting = driver.act(obs.state, prev_action, goal), HISTORY_ONLY_ID
         else:
             if tick == policy_ticks > 0:  # take over from wherever the policy left the robot
                 hand_over(expert, env.truth(), cfg.handover.takeover)
@@ -254,7 +254,7 @@ def run_episode(
     if fell_under is not None:
         keep = max(0, len(arrays["state"]) - round(cfg.fall_margin / CONTROL_DT))
         arrays = {k: v[:keep] for k, v in arrays.items()}
-    if policy_ticks and not (arrays["expert_id"] != HANDOVER_POLICY_ID).any():
+    if policy_ticks and not (arrays["expert_id"] != HISTORY_ONLY_ID).any():
         arrays = {k: v[:0] for k, v in arrays.items()}  # nothing in it to learn from
     return arrays, fell_under, dynamics
 
@@ -286,7 +286,7 @@ def generate_shard(
             env, experts, eid, rng, cfg, count - done, handover_policy
         )
         if fell_under is not None:
-            who = handover if fell_under == HANDOVER_POLICY_ID else stats[cfg.experts[fell_under]]
+            who = handover if fell_under == HISTORY_ONLY_ID else stats[cfg.experts[fell_under]]
             who["falls"] += 1
         n = len(arrays["state"])
         if n < min_len and n < count - done:
@@ -303,9 +303,9 @@ def generate_shard(
         stats[cfg.experts[eid]]["episodes"] += 1
         ids, counts = np.unique(arrays["expert_id"], return_counts=True)
         for i, k in zip(ids, counts, strict=True):
-            who = handover if i == HANDOVER_POLICY_ID else stats[cfg.experts[int(i)]]
+            who = handover if i == HISTORY_ONLY_ID else stats[cfg.experts[int(i)]]
             who["transitions"] += int(k)
-        handover["episodes"] += bool((ids == HANDOVER_POLICY_ID).any())
+        handover["episodes"] += bool((ids == HISTORY_ONLY_ID).any())
         done += n
         if progress is not None:
             progress.put(done - reported)

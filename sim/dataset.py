@@ -4,9 +4,11 @@ data/state            (N, 30) float32  s_t, measured at tick t (with sensor nois
 data/action           (N, 12) float32  a_t, applied right after measuring s_t (absolute targets)
 data/goal             (N, 3)  float32  g_t, the goal active at tick t (vx, yaw_rate, height)
 data/expert_id        (N,)    int32    never a policy input; index into attrs["expert_names"], or -1
-                                         where attrs["handover"]'s policy acted (history, never a
-                                         target); training reads it to drop those targets and to
-                                         weight start windows (--start-expert-repeats)
+                                         on rows that are history, never a target: where
+                                         attrs["handover"]'s policy acted, or a recording's first
+                                         ticks of an episode it joined mid-way; training reads it
+                                         to drop those targets and to weight start windows
+                                         (--start-expert-repeats)
 data/foot_contacts    (N, 4)  uint8    analysis only, FR FL RR RL
 data/base_lin_vel     (N, 3)  float32  analysis only, true, base frame
 data/base_ang_vel_true (N, 3) float32  analysis only, true, base frame
@@ -46,7 +48,9 @@ DATA_KEYS: dict[str, tuple[tuple[int, ...], str]] = {
     "base_ang_vel_true": ((3,), "float32"),
 }
 CHUNK_ROWS = 16384
-HANDOVER_POLICY_ID = -1  # data/expert_id of the ticks a handover policy (not an expert) acted in
+# data/expert_id of rows that are history, never a target: the ticks a handover policy (not an
+# expert) acted in, and a recording's first ticks of an episode it joined after tick 0.
+HISTORY_ONLY_ID = -1
 
 
 @dataclass

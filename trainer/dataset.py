@@ -32,7 +32,7 @@ import torch
 
 from protocol import go1
 from protocol.spaces import is_stop_goal
-from sim.dataset import HANDOVER_POLICY_ID, DatasetAttrs
+from sim.dataset import HISTORY_ONLY_ID, DatasetAttrs
 from sim.dataset import LocomotionDataset as DatasetStore
 
 logger = logging.getLogger(__name__)
@@ -262,7 +262,7 @@ class WindowSampler:
         offsets = np.cumsum(counts) - counts
         self._t = np.arange(int(counts.sum())) - np.repeat(offsets, counts) + 1  # (M,) local t
         if data.expert_ids is not None:  # a handover policy's actions are history, not targets
-            expert_acted = data.expert_ids[self._start + self._t] != HANDOVER_POLICY_ID
+            expert_acted = data.expert_ids[self._start + self._t] != HISTORY_ONLY_ID
             self._start, self._length = self._start[expert_acted], self._length[expert_acted]
             self._t = self._t[expert_acted]
         if start_ticks > 0:

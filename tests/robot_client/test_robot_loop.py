@@ -163,3 +163,19 @@ def test_fall_resets_into_a_new_episode(scripted_policy, zenoh_connector) -> Non
     assert [r.tick for r in summary.records[10:13]] == [0, 1, 2]
     assert summary.records[10].mode == RobotMode.SAFE.value  # start-up of the new episode
     assert summary.records[11].mode == RobotMode.POLICY.value
+
+
+def test_episode_dynamics_and_env_noise_are_drawn_apart() -> None:
+    # Seeded alike, the env's first kick-timing draw equalled the draw that switched kicks on.
+    from robot_client.loop import episode_randomness
+
+    firsts = []
+    for seed in range(400):
+        dynamics_rng, env_seed = episode_randomness(seed)
+        again_rng, again_seed = episode_randomness(seed)
+        assert env_seed == again_seed and dynamics_rng.random() == again_rng.random()
+        firsts.append(
+            (episode_randomness(seed)[0].random(), np.random.default_rng(env_seed).random())
+        )
+    dyn, env = np.array(firsts).T
+    assert abs(np.corrcoef(dyn, env)[0, 1]) < 0.2

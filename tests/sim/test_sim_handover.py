@@ -13,7 +13,7 @@ import pytest
 
 from server.engine_policy import EnginePolicy
 from sim.collect import TAKEOVERS, CollectConfig, HandoverConfig, collect, generate_shard
-from sim.dataset import HANDOVER_POLICY_ID, LocomotionDataset
+from sim.dataset import HISTORY_ONLY_ID, LocomotionDataset
 
 WALK = Path(__file__).resolve().parents[2] / "checkpoints" / "go1_walk.onnx"
 
@@ -55,11 +55,11 @@ def test_every_episode_starts_under_the_policy_then_its_expert_takes_over(handed
     policy_rows, handed = 0, 0
     for sl in ds.episode_slices():
         ids = eid[sl]
-        led = int(np.argmax(ids != HANDOVER_POLICY_ID))  # ticks before the expert's first
+        led = int(np.argmax(ids != HISTORY_ONLY_ID))  # ticks before the expert's first
         lo, hi = cfg.handover.ticks
         # A shard's last episode, cut to fill it, may be too short to hand over: expert only.
         assert lo <= led <= hi or (led == 0 and len(ids) <= hi)
-        assert (ids[:led] == HANDOVER_POLICY_ID).all() and (ids[led:] >= 0).all()
+        assert (ids[:led] == HISTORY_ONLY_ID).all() and (ids[led:] >= 0).all()
         policy_rows, handed = policy_rows + led, handed + (led > 0)
     assert summary["handover"]["transitions"] == policy_rows > 0
     assert summary["handover"]["episodes"] == handed >= ds.n_episodes - 2  # 2 shards
@@ -73,11 +73,11 @@ def test_the_policy_ticks_are_history_but_never_targets(handed_over) -> None:
     data = load_zarr(handed_over[0])
     sampler = WindowSampler(data, np.arange(data.num_episodes), history=16, horizon=4)
     idx = sampler.indices(np.arange(len(sampler)))
-    assert (data.expert_ids[idx["action"][:, 0]] != HANDOVER_POLICY_ID).all()
-    assert (data.expert_ids[idx["state"]] == HANDOVER_POLICY_ID).any()
+    assert (data.expert_ids[idx["action"][:, 0]] != HISTORY_ONLY_ID).all()
+    assert (data.expert_ids[idx["state"]] == HISTORY_ONLY_ID).any()
     # One window per expert tick, less the tick 0 of an episode that starts with its expert.
-    expert_starts = (data.expert_ids[data.episode_starts] != HANDOVER_POLICY_ID).sum()
-    assert len(sampler) == int((data.expert_ids != HANDOVER_POLICY_ID).sum() - expert_starts)
+    expert_starts = (data.expert_ids[data.episode_starts] != HISTORY_ONLY_ID).sum()
+    assert len(sampler) == int((data.expert_ids != HISTORY_ONLY_ID).sum() - expert_starts)
 
 
 def test_the_lerobot_export_refuses_handover_ticks(handed_over, tmp_path: Path) -> None:

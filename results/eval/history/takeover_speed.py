@@ -12,7 +12,7 @@ import argparse
 
 import numpy as np
 
-from sim.dataset import HANDOVER_POLICY_ID, LocomotionDataset
+from sim.dataset import HISTORY_ONLY_ID, LocomotionDataset
 
 AFTER = (5, 15, 25, 50)
 FROM_STAND = (10, 25, 50, 90)
@@ -27,7 +27,7 @@ def main() -> None:
     handed, fresh = [], []
     for sl in ds.episode_slices():
         s, e = sl.start, sl.stop
-        led = np.flatnonzero(eid[s:e] == HANDOVER_POLICY_ID)
+        led = np.flatnonzero(eid[s:e] == HISTORY_ONLY_ID)
         if len(led):
             k = s + int(led[-1]) + 1  # the expert's first tick
             if k + max(AFTER) < e and goal[k] > 0.25:
