@@ -18,7 +18,7 @@ from typing import Any, Literal
 
 from pydantic import Field, model_validator
 
-from protocol.settings import POSITIONAL, Settings, add_arguments, from_args
+from protocol.settings import POSITIONAL, Settings, SettingsError, add_arguments, from_args
 
 
 class CollectSettings(Settings):
@@ -185,10 +185,14 @@ class DatasetExportSettings(Settings):
 
 
 def _collect(args: argparse.Namespace) -> int:
-    from sim.collect import collect
+    from sim.collect import ShardsMismatch, check_shards_belong, collect
 
     settings: CollectSettings = from_args(args)
     cfg = settings.collect_config()
+    try:
+        check_shards_belong(cfg)
+    except ShardsMismatch as exc:  # before any worker starts: one line, exit 2
+        raise SettingsError(str(exc)) from exc
     factory = None
     if cfg.handover is not None:
         from sim.evaluation.policies import policy_factory

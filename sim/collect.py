@@ -333,6 +333,30 @@ def _shard_path(cfg: CollectConfig, index: int) -> Path:
     return Path(f"{cfg.out}.shards") / f"shard_{index:05d}.npz"
 
 
+class ShardsMismatch(ValueError):
+    """A shards folder left by a collection with another fingerprint."""
+
+
+def check_shards_belong(cfg: CollectConfig) -> None:
+    """Make `<out>.shards` and stamp it with the collection's fingerprint, or refuse to resume into
+    one another collection left: its shards would be merged under this fingerprint."""
+    folder = Path(f"{cfg.out}.shards")
+    folder.mkdir(parents=True, exist_ok=True)
+    stamp, fingerprint = folder / "fingerprint", cfg.fingerprint()
+    if stamp.is_file():
+        found = stamp.read_text().strip()
+        if found != fingerprint:
+            raise ShardsMismatch(
+                f"{folder} holds shards of another collection (fingerprint {found}, this one "
+                f"{fingerprint}): repeat that command to resume it, or delete the folder."
+            )
+        return
+    if any(folder.glob("shard_*.npz")):
+        # Left by a version that did not stamp its shards: they cannot be checked.
+        logger.warning("%s has shards but no fingerprint; taking them as this collection's", folder)
+    stamp.write_text(fingerprint + "\n")
+
+
 def _worker(args) -> int:
     cfg, index, count, queue, policy_factory = args
     result = generate_shard(cfg, index, count, progress=queue, policy_factory=policy_factory)
@@ -366,7 +390,7 @@ def collect(
     from sim.experts import GOAL_RANGES
 
     counts = cfg.shard_counts()
-    Path(f"{cfg.out}.shards").mkdir(parents=True, exist_ok=True)
+    check_shards_belong(cfg)
     pending = [i for i in range(len(counts)) if not _shard_path(cfg, i).exists()]
     resumed = sum(counts[i] for i in range(len(counts)) if i not in pending)
     start = time.perf_counter()

@@ -18,7 +18,7 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from protocol.codec import MAX_HISTORY
-from protocol.settings import POSITIONAL, Settings, add_arguments, from_args
+from protocol.settings import POSITIONAL, Settings, SettingsError, add_arguments, from_args
 from trainer.config import config_names
 
 logger = logging.getLogger(__name__)
@@ -103,7 +103,7 @@ def parse_expert_counts(text: str) -> dict[str, int]:
 
 def _train(args: argparse.Namespace) -> int:
     from trainer.config import get_config
-    from trainer.train import train
+    from trainer.train import ResumeMismatch, train
 
     settings: TrainSettings = from_args(args)
     cfg = get_config(settings.config)
@@ -122,7 +122,10 @@ def _train(args: argparse.Namespace) -> int:
         overrides["action_quantile"] = settings.action_quantile
     if settings.start_expert_repeats:
         overrides["start_expert_repeats"] = parse_expert_counts(settings.start_expert_repeats)
-    cfg.train = dataclasses.replace(cfg.train, **overrides)
+    try:  # the configs check their values: a bad one is a bad setting, one line and exit 2
+        cfg.train = dataclasses.replace(cfg.train, **overrides)
+    except ValueError as exc:
+        raise SettingsError(str(exc)) from exc
     model: dict = {}
     if settings.prediction is not None:
         model["prediction"] = settings.prediction
@@ -136,7 +139,12 @@ def _train(args: argparse.Namespace) -> int:
         model["train_steps"] = settings.train_steps
         if cfg.model.sampler == "ddpm":  # DDPM samples every training step
             model["sampling_steps"] = settings.train_steps
-    cfg.model = dataclasses.replace(cfg.model, **model)
+    try:
+        cfg.model = dataclasses.replace(cfg.model, **model)
+    except ValueError as exc:
+        raise SettingsError(str(exc)) from exc
+    if not Path(settings.data).exists():
+        raise SettingsError(f"`data`: no dataset at {settings.data}")
     out = Path(settings.out)
     if (out / "last.pt").is_file() and not settings.resume:
         logger.info(
@@ -154,6 +162,8 @@ def _train(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"interrupted; resume with the same command (checkpoint in {out / 'last.pt'})")
         return 130
+    except ResumeMismatch as exc:
+        raise SettingsError(str(exc)) from exc
     finally:
         _close_distributed()
     if int(os.environ.get("RANK", "0")) != 0:

@@ -51,9 +51,11 @@ def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
     """torch.save to a temp file in the same folder, then rename: never a half-written last.pt."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    os.close(fd)
     try:
-        torch.save(state, tmp)
+        with os.fdopen(fd, "wb") as f:
+            torch.save(state, f)
+            f.flush()
+            os.fsync(f.fileno())  # on disk before the rename, or a power cut can truncate last.pt
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:

@@ -43,6 +43,14 @@ from trainer.rundir import (
 logger = logging.getLogger(__name__)
 
 
+class ResumeMismatch(ValueError):
+    """The run folder holds a run that these settings or this data cannot continue."""
+
+
+# TrainConfig fields a resumed run must keep (the budget may grow: the lineage runs 3 M -> 6 M -> 12 M).
+RESUME_FIXED_TRAIN_FIELDS = ("seed", "batch_size", "val_fraction")
+
+
 @dataclass
 class DistContext:
     rank: int = 0
@@ -219,14 +227,26 @@ def train(
         ckpt = torch.load(ckpt_path, map_location=ctx.device, weights_only=False)
         saved = ExperimentConfig.from_dict(ckpt["config"])
         if saved.model != mc:
-            raise ValueError(
+            raise ResumeMismatch(
                 f"`config` model must match the run being resumed in {out}. "
                 f"Got {mc}, the run has {saved.model}."
+            )
+        # Another seed or validation share picks another split (held-out episodes would be
+        # trained on); another batch size maps the saved step onto another place in the data.
+        changed = [
+            f"{name} {getattr(saved.train, name)} -> {getattr(tc, name)}"
+            for name in RESUME_FIXED_TRAIN_FIELDS
+            if getattr(saved.train, name) != getattr(tc, name)
+        ]
+        if changed:
+            raise ResumeMismatch(
+                f"resuming {out} needs the settings it was trained with; changed: "
+                f"{', '.join(changed)} (pass --out elsewhere to start a new run)."
             )
         # A run resumed on other data would silently mix two datasets under one normalizer.
         saved_data = ckpt.get("dataset_info", {}).get("fingerprint")
         if saved_data is not None and saved_data != dataset.fingerprint:
-            raise ValueError(
+            raise ResumeMismatch(
                 f"`data` must be the dataset of the run being resumed in {out}: its fingerprint "
                 f"is {saved_data}, the given data's is {dataset.fingerprint}."
             )

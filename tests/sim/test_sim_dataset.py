@@ -10,7 +10,7 @@ import pytest
 import zarr
 
 from protocol.spaces import STATE_LAYOUT
-from sim.collect import CollectConfig, collect
+from sim.collect import CollectConfig, ShardsMismatch, check_shards_belong, collect
 from sim.dataset import DatasetAttrs, LocomotionDataset
 
 
@@ -113,6 +113,21 @@ def test_determinism_and_resume(tiny, tmp_path: Path) -> None:
     # Rerun: every shard exists, nothing is generated again.
     summary = collect(cfg2, show_progress=False)
     assert summary["resumed_transitions"] == 600
+    # Another collection into the same shards is refused before it merges them as its own.
+    with pytest.raises(ShardsMismatch, match="another collection"):
+        collect(CollectConfig(**{**cfg2.__dict__, "seed": 8}), show_progress=False)
+    assert LocomotionDataset(other).meta.fingerprint == cfg.fingerprint()
+
+
+def test_unstamped_shards_are_stamped_then_checked(tmp_path: Path) -> None:
+    cfg = CollectConfig(out=str(tmp_path / "old.zarr"), transitions=100, shard_size=100)
+    folder = tmp_path / "old.zarr.shards"
+    folder.mkdir()
+    (folder / "shard_00000.npz").write_bytes(b"")  # left by a version without stamps
+    check_shards_belong(cfg)
+    assert (folder / "fingerprint").read_text().strip() == cfg.fingerprint()
+    with pytest.raises(ShardsMismatch):
+        check_shards_belong(CollectConfig(**{**cfg.__dict__, "transitions": 200}))
 
 
 def test_stops_and_switches_between_experts(tmp_path: Path) -> None:

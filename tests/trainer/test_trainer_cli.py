@@ -54,6 +54,24 @@ def test_history_flag_out_of_range_is_refused(synthetic_zarr, tmp_path, capsys) 
     assert "history" in capsys.readouterr().err
 
 
+def test_bad_values_are_one_line_errors(synthetic_zarr, tmp_path, capsys) -> None:
+    argv = ["train", "--data", str(synthetic_zarr), "--config", "tiny", "--out", str(tmp_path)]
+    for bad, needle in (
+        (["--samples", "0"], "samples"),
+        (["--batch-size", "0"], "batch_size"),
+        (["--start-expert-repeats", "pace=3"], "start_ticks"),
+    ):
+        assert main([*argv, *bad]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and "Traceback" not in err
+    missing = ["train", "--data", str(tmp_path / "none.zarr"), "--out", str(tmp_path / "r")]
+    assert main(missing) == 2 and "no dataset" in capsys.readouterr().err
+    run = ["--samples", "64", "--batch-size", "32", "--no-progress"]
+    assert main([*argv, *run]) == 0
+    assert main([*argv, *run, "--seed", "9"]) == 2  # resuming it with another seed
+    assert "changed: seed" in capsys.readouterr().err
+
+
 def test_start_expert_repeats_flag_reaches_the_run_config(synthetic_zarr, tmp_path, capsys) -> None:
     import json
 
