@@ -47,8 +47,9 @@ class ResumeMismatch(ValueError):
     """The run folder holds a run that these settings or this data cannot continue."""
 
 
-# TrainConfig fields a resumed run must keep (the budget may grow: the lineage runs 3 M -> 6 M -> 12 M).
-RESUME_FIXED_TRAIN_FIELDS = ("seed", "batch_size", "val_fraction")
+# TrainConfig fields a resumed run must keep (the budget may grow: the lineage runs 3 M -> 6 M -> 12 M),
+# besides the global batch (batch_size x ranks: a 2-rank run may go on in 1 rank at twice the batch).
+RESUME_FIXED_TRAIN_FIELDS = ("seed", "val_fraction")
 
 
 @dataclass
@@ -232,12 +233,18 @@ def train(
                 f"Got {mc}, the run has {saved.model}."
             )
         # Another seed or validation share picks another split (held-out episodes would be
-        # trained on); another batch size maps the saved step onto another place in the data.
+        # trained on); another global batch maps the saved step onto another place in the data.
         changed = [
             f"{name} {getattr(saved.train, name)} -> {getattr(tc, name)}"
             for name in RESUME_FIXED_TRAIN_FIELDS
             if getattr(saved.train, name) != getattr(tc, name)
         ]
+        saved_world = len(ckpt["rng"]) if isinstance(ckpt["rng"], list) else 1
+        if saved.train.batch_size * saved_world != per_step:
+            changed.append(
+                f"global batch {saved.train.batch_size} x {saved_world} -> "
+                f"{tc.batch_size} x {ctx.world}"
+            )
         if changed:
             raise ResumeMismatch(
                 f"resuming {out} needs the settings it was trained with; changed: "

@@ -79,7 +79,7 @@ def test_resume_refuses_another_seed_or_batch_size(synthetic_zarr, tmp_path) -> 
     for change in ({"seed": 5}, {"batch_size": 4}):
         other = _tiny(4)
         other.train = dataclasses.replace(other.train, **change)
-        with pytest.raises(ValueError, match=f"changed: {next(iter(change))}"):
+        with pytest.raises(ValueError, match="changed: (seed|global batch)"):
             train(synthetic_zarr, other, tmp_path, progress=False)
     assert load_run(tmp_path).step == 2  # nothing written by the refusals
     train(synthetic_zarr, _tiny(4), tmp_path, progress=False)  # a longer budget resumes
