@@ -261,7 +261,7 @@ class WindowSampler:
         self._length = np.repeat(lengths, counts)  # (M,)
         offsets = np.cumsum(counts) - counts
         self._t = np.arange(int(counts.sum())) - np.repeat(offsets, counts) + 1  # (M,) local t
-        if data.expert_ids is not None:  # history-only rows (a handover policy acted) never targets
+        if data.expert_ids is not None:  # HISTORY_ONLY_ID rows: history, never targets
             expert_acted = data.expert_ids[self._start + self._t] != HISTORY_ONLY_ID
             self._start, self._length = self._start[expert_acted], self._length[expert_acted]
             self._t = self._t[expert_acted]
