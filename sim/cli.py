@@ -185,20 +185,19 @@ class DatasetExportSettings(Settings):
 
 
 def _collect(args: argparse.Namespace) -> int:
-    from sim.collect import ShardsMismatch, check_shards_belong, collect
+    from sim.collect import ShardsMismatch, collect
 
     settings: CollectSettings = from_args(args)
     cfg = settings.collect_config()
-    try:
-        check_shards_belong(cfg)
-    except ShardsMismatch as exc:  # before any worker starts: one line, exit 2
-        raise SettingsError(str(exc)) from exc
     factory = None
     if cfg.handover is not None:
         from sim.evaluation.policies import policy_factory
 
         factory = policy_factory(cfg.handover.policy)
-    summary = collect(cfg, show_progress=not settings.no_progress, policy_factory=factory)
+    try:
+        summary = collect(cfg, show_progress=not settings.no_progress, policy_factory=factory)
+    except ShardsMismatch as exc:  # raised before any worker starts: one line, exit 2
+        raise SettingsError(str(exc)) from exc
     print(json.dumps(summary, indent=2))
     return 0
 
