@@ -9,9 +9,17 @@ STAMP := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
+	# A registry download cut off part-way fails pip after 5 resumes (CI lost one that way: a 54.8 MB
+	# wheel stuck at 44.6 MB); more resumes, then the whole step again (finished wheels are cached).
+	for attempt in 1 2 3; do \
+	    $(PY) -m pip install -q --retries 10 --upgrade pip && break; \
+	    [ $$attempt = 3 ] && exit 1; echo "pip upgrade failed (try $$attempt of 3); again in 15 s"; sleep 15; \
+	done
 	# torch==2.13.0 is pinned in pyproject (a CPU wheel on this machine); never let it float.
-	$(PY) -m pip install -q -e '.[dev]'
+	for attempt in 1 2 3; do \
+	    $(PY) -m pip install -q --retries 10 --resume-retries 50 -e '.[dev]' && break; \
+	    [ $$attempt = 3 ] && exit 1; echo "pip install failed (try $$attempt of 3); again in 15 s"; sleep 15; \
+	done
 	touch $(STAMP)
 
 install: $(STAMP)
