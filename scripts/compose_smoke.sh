@@ -23,7 +23,8 @@
 #   6. checkpoint swap over HTTP (upload + activate with curl); /status and the robot's telemetry
 #      name the new checkpoint and the robot still tracks the last goal.
 #   7. `docker compose stop`: every container exits on SIGTERM (not killed after the grace
-#      period); `docker compose down`: no container or network of the project is left.
+#      period); `docker compose down`: no container or network of the project is left; the
+#      project's untagged images (the ones this run's rebuild replaced) are removed.
 #
 # Configuration comes from the compose environment (.env and the shell, as `docker compose`
 # reads it): the API token (a random one is made for this run when none is set), the checkpoint,
@@ -41,6 +42,7 @@ GOALS="${DIFFUSELOCO_SMOKE_GOALS:-0.5 0.3}"
 SWAP_FILE="${DIFFUSELOCO_SMOKE_SWAP:-checkpoints/go1_walk_ddim5.onnx}"
 TOLERANCE="${DIFFUSELOCO_SMOKE_TOLERANCE:-0.15}"  # m/s on the mean vx
 WAIT_S="${DIFFUSELOCO_SMOKE_WAIT_S:-300}"         # bound on `up --wait` (build included)
+BUILD_CACHE_KEEP="${DIFFUSELOCO_SMOKE_BUILD_CACHE_KEEP:-4GB}"  # cap on the engine's build cache after a pass
 PY="${DIFFUSELOCO_SMOKE_PYTHON:-$PWD/.venv/bin/python}"
 PYTHON_IMAGE=python:3.11-slim-bookworm
 ROUTER_IMAGE=eclipse/zenoh:1.10.2
@@ -308,3 +310,14 @@ left=$(docker ps -a -q --filter "label=com.docker.compose.project=$PROJECT")
 left=$(docker network ls -q --filter "label=com.docker.compose.project=$PROJECT")
 [ -z "$left" ] || fail "networks left after down: $left"
 log "docker compose down left no container or network of $PROJECT"
+# Each run rebuilds the app image under the same tag: the image it replaced stays behind untagged,
+# and the build cache keeps every clone's context (a machine that ran this script some twenty times
+# held 25 GB under /var/lib/docker; capping the cache at 4 GB freed 20 GB of it). This project's
+# untagged images go; the build cache is trimmed to DIFFUSELOCO_SMOKE_BUILD_CACHE_KEEP
+# (least recently used first; `off` leaves it alone, the cache is the engine's, not only ours).
+removed=$(docker image prune -f --filter "label=com.docker.compose.project=$PROJECT" | grep -c '^Deleted: ' || true)
+log "removed $removed untagged image layer(s) of $PROJECT"
+if [ "$BUILD_CACHE_KEEP" != off ]; then
+    freed=$(docker builder prune -f --keep-storage "$BUILD_CACHE_KEEP" 2>/dev/null | tail -n 1 || true)
+    log "build cache trimmed to $BUILD_CACHE_KEEP: ${freed:-nothing reported}"
+fi
