@@ -84,14 +84,18 @@ class EpisodeRecorder:
         with self._lock:
             self.samples += 1
             seg = self._open.get(msg.robot_id)
+            window = self._telemetry.setdefault(msg.robot_id, {})
+            if seg is not None and (seg.episode != msg.episode or msg.tick <= seg.ticks[-1]):
+                # Telemetry carries no episode number: what an earlier episode (or an earlier run
+                # of a restarted robot) left unjoined would fill this one's rows of the same ticks.
+                window.clear()
             if seg is not None and (seg.episode != msg.episode or msg.tick != seg.ticks[-1] + 1):
                 self._close(msg.robot_id)
                 seg = None
             if seg is None:
                 seg = _Segment(msg.robot_id, msg.episode)
                 self._open[msg.robot_id] = seg
-            tel = self._telemetry.get(msg.robot_id, {}).pop(msg.tick, None)
-            self._append(seg, msg, tel)
+            self._append(seg, msg, window.pop(msg.tick, None))
 
     def add_telemetry(self, msg: Telemetry) -> None:
         with self._lock:
@@ -99,8 +103,10 @@ class EpisodeRecorder:
             window[msg.tick] = msg
             seg = self._open.get(msg.robot_id)
             if seg is not None and seg.ticks and seg.ticks[-1] == msg.tick and not seg.filled[-1]:
-                # Telemetry of the last stored state came after it: fill the row in place.
+                # Telemetry of the last stored state came after it (the robot publishes the state
+                # first): fill the row in place; joined, it must not wait for a later row.
                 self._fill_last(seg, msg)
+                window.pop(msg.tick, None)
             while len(window) > TELEMETRY_WINDOW:
                 window.pop(next(iter(window)))
 

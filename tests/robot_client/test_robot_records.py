@@ -4,9 +4,10 @@ and recorded episodes that never pretend to start at a reset."""
 from __future__ import annotations
 
 import numpy as np
+import zarr
 
 from protocol.codec import MAX_HISTORY
-from protocol.messages import RobotState
+from protocol.messages import RobotState, Telemetry
 from protocol.spaces import ACTION_DIM, STATE_DIM
 from robot_client.recorder import EpisodeRecorder
 from robot_client.records import LATENCY_WINDOW, RunSummary
@@ -56,3 +57,45 @@ def test_recordings_joined_after_tick_0_are_history_until_their_past_is_known(tm
     late = rows["action"][:, 0] < 79
     assert (rows["prev_action"][late] != data.actions.shape[0]).all()
     assert len(sampler) == (74 - MAX_HISTORY) + 79
+
+
+def _telemetry(tick: int, vx: float) -> Telemetry:
+    return Telemetry(
+        robot_id="go1",
+        tick=tick,
+        time=float(tick),
+        base_lin_vel=np.array([vx, 0.0, 0.0], np.float32),
+        base_ang_vel=np.zeros(3, np.float32),
+        goal=np.array([0.5, 0.0, 0.27], np.float32),
+        contacts=[True, False, False, True],
+        mode="policy",
+        latency_ms=1.0,
+        deadline_misses=0,
+    )
+
+
+def test_each_row_gets_its_own_episodes_telemetry(tmp_path) -> None:
+    # The robot publishes each tick's state, then its telemetry; episode 1 restarts the ticks at 0.
+    # Its rows must carry its own telemetry, never what episode 0 sent for the same tick.
+    recorder = EpisodeRecorder()
+    for episode, vx, ticks in ((0, 1.11, range(30)), (1, 2.22, range(20))):
+        for t in ticks:
+            recorder.add_state(
+                RobotState(
+                    "go1",
+                    episode,
+                    t,
+                    float(t),
+                    np.zeros(STATE_DIM, np.float32),
+                    np.zeros(ACTION_DIM, np.float32),
+                    np.array([0.5, 0.0, 0.27], np.float32),
+                )
+            )
+            if not (episode == 1 and t == 7):  # one telemetry sample of episode 1 lost
+                recorder.add_telemetry(_telemetry(t, vx))
+    recorder.write(tmp_path / "rec.zarr")
+    lin_vel = zarr.open_group(str(tmp_path / "rec.zarr"), mode="r")["data/base_lin_vel"][:, 0]
+    np.testing.assert_allclose(lin_vel[:30], 1.11, rtol=1e-6)
+    expected = np.full(20, 2.22, np.float32)
+    expected[7] = 0.0  # no telemetry for that tick: zeros, as the store's attrs say
+    np.testing.assert_allclose(lin_vel[30:], expected, rtol=1e-6)
