@@ -26,7 +26,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from protocol.spaces import GOAL_FIELDS, JOINT_NAMES, STATE_LAYOUT
-from sim.dataset import LocomotionDataset
+from sim.dataset import HISTORY_ONLY_ID, LocomotionDataset
 
 CODEBASE_VERSION = "v3.0"
 FPS = 50  # control ticks per second (sim.env: 50 Hz actions)
@@ -126,22 +126,58 @@ def _tasks_table(tasks: list[str]) -> pa.Table:
     return table.replace_schema_metadata({"pandas": json.dumps(pandas_meta)})
 
 
+def check_out_folder(zarr_path: str | Path, out: str | Path) -> None:
+    """Refuse an `out` the export would destroy something in: the dataset itself, a folder that
+    holds it, or an existing folder that is not an earlier export (only those are replaced)."""
+    src, dst = Path(zarr_path).resolve(), Path(out).resolve()
+    if dst == src or dst in src.parents or src in dst.parents:
+        raise ValueError(
+            f"--out {out} holds or lies inside the dataset {zarr_path}: choose another"
+        )
+    if dst.exists() and not dst.is_dir():
+        raise ValueError(f"--out {out} is a file, not a folder")
+    if dst.is_dir() and any(dst.iterdir()) and not (dst / "meta" / "info.json").is_file():
+        raise ValueError(
+            f"--out {out} exists and is not a LeRobot export (no meta/info.json), so it is not "
+            "replaced: remove it or choose another folder"
+        )
+
+
 def export_lerobot(
     zarr_path: str | Path, out: str | Path, robot_type: str = "unitree_go1"
 ) -> dict[str, Any]:
-    """Write `zarr_path`'s episodes under `out` (replaced if it exists); returns info.json."""
+    """Write `zarr_path`'s episodes under `out` (an earlier export there is replaced, once the new
+    one is whole); returns info.json."""
+    check_out_folder(zarr_path, out)
     ds = LocomotionDataset(zarr_path)
     if ds.n_episodes == 0:
         raise ValueError(f"{zarr_path} holds no episodes")
-    if ds.meta.handover is not None:
-        # LeRobot has no per-frame "history only" mark: its trainers would learn the policy's ticks.
+    history_only = int((ds.array("expert_id") == HISTORY_ONLY_ID).sum())
+    if history_only:
+        # LeRobot has no per-frame "history only" mark: its trainers would learn these rows.
         raise ValueError(
-            f"{zarr_path} holds handover ticks (a policy acted, data/expert_id -1), which a LeRobot "
-            "trainer would take as targets; export a collection made without --handover-policy."
+            f"{zarr_path} holds {history_only} history-only rows (data/expert_id -1: handover ticks "
+            "a policy acted in, or a recording's rows before its past is known), which a LeRobot "
+            "trainer would take as targets; export a collection made without --handover-policy, "
+            "or a recording that saw its episodes from tick 0."
         )
     out = Path(out)
+    # Written beside `out` and swapped in at the end: a failure leaves an earlier export whole.
+    partial = out.parent / f".{out.name}.partial"
+    if partial.exists():
+        shutil.rmtree(partial)
+    try:
+        info = _write_export(ds, partial, robot_type)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
     if out.exists():
         shutil.rmtree(out)
+    partial.rename(out)
+    return info
+
+
+def _write_export(ds: LocomotionDataset, out: Path, robot_type: str) -> dict[str, Any]:
     (out / "meta" / "episodes" / "chunk-000").mkdir(parents=True)
     experts = list(ds.meta.expert_names or [])
     episode_expert = ds.episode_expert().astype(np.int64)

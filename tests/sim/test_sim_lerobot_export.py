@@ -95,3 +95,57 @@ def test_export_refuses_a_missing_store(tmp_path: Path) -> None:
     cmd += [str(tmp_path / "none.zarr"), "--format", "lerobot", "--out", str(tmp_path / "o")]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "dataset export" in done.stderr
+
+
+def test_export_never_deletes_the_dataset_or_a_foreign_folder(collected: Path, tmp_path) -> None:
+    from sim.lerobot_export import export_lerobot
+
+    # --out the dataset itself, or a folder that holds it: refused before anything is touched.
+    for out in (collected, collected.parent):
+        with pytest.raises(ValueError, match="holds or lies inside"):
+            export_lerobot(collected, out)
+    with pytest.raises(ValueError, match="holds or lies inside"):
+        export_lerobot(collected, collected / "lerobot")
+    assert LocomotionDataset(collected).n_episodes > 0
+    # A folder of other files is not replaced.
+    foreign = tmp_path / "notes"
+    foreign.mkdir()
+    (foreign / "keep.txt").write_text("mine")
+    with pytest.raises(ValueError, match="not a LeRobot export"):
+        export_lerobot(collected, foreign)
+    assert (foreign / "keep.txt").read_text() == "mine"
+
+
+def test_a_failed_export_leaves_the_earlier_one_whole(collected: Path, tmp_path) -> None:
+    from sim.lerobot_export import export_lerobot
+
+    out = tmp_path / "go1"
+    info = export_lerobot(collected, out)
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
+    broken = tmp_path / "broken.zarr"
+    subprocess.run(["cp", "-r", str(collected), str(broken)], check=True)
+    for chunk in (broken / "data" / "action").rglob("*"):
+        if chunk.is_file() and not chunk.name.startswith(".") and chunk.name != "zarr.json":
+            chunk.write_bytes(b"not a chunk")
+    with pytest.raises(Exception):  # noqa: B017 - whatever the codec raises on a corrupt chunk
+        export_lerobot(broken, out)
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+    assert json.loads((out / "meta" / "info.json").read_text()) == info
+    assert not (tmp_path / ".go1.partial").exists()
+
+
+def test_export_refuses_a_recording_joined_after_tick_0(tmp_path) -> None:
+    from protocol.messages import RobotState
+    from protocol.spaces import ACTION_DIM, STATE_DIM
+    from robot_client.recorder import EpisodeRecorder
+    from sim.lerobot_export import export_lerobot
+
+    recorder = EpisodeRecorder()
+    for t in range(100, 200):  # the recorder joined a running robot: its first rows are history
+        zeros = np.zeros(STATE_DIM, np.float32)
+        goal = np.array([0.5, 0.0, 0.27], np.float32)
+        recorder.add_state(RobotState("go1", 3, t, t / 50, zeros, np.zeros(ACTION_DIM), goal))
+    recorder.write(tmp_path / "rec.zarr")
+    with pytest.raises(ValueError, match="history-only rows"):
+        export_lerobot(tmp_path / "rec.zarr", tmp_path / "lerobot")
+    assert not (tmp_path / "lerobot").exists()
