@@ -27,6 +27,13 @@ def validate_id(value: object, what: str = "robot_id") -> str:
     return value
 
 
+def trial_robot_id(base_id: str, trial_seed: int) -> str:
+    """The robot id of one evaluation trial's requests (`eval-1003`): the server draws a request's
+    sampling noise from (its seed, robot id, seq), so a trial sent under its own id from seq 1 gets
+    noise that follows from its seed alone, in process and over the wire alike."""
+    return validate_id(f"{base_id}-{int(trial_seed)}")
+
+
 @dataclass(frozen=True)
 class KeySpace:
     """Builders for every key expression under one prefix."""

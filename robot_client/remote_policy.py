@@ -2,8 +2,9 @@
 
 `diffuseloco eval --policy checkpoint:PATH --via zenoh` runs sim's evaluation harness with this
 policy against a real `diffuseloco serve` process, so the served path and the in-process path
-(`server.engine_policy.EnginePolicy`) are measured by the same harness. Request numbers count calls
-from 1 under one robot id, as the in-process policy does, so both see the same sampling noise.
+(`server.engine_policy.EnginePolicy`) are measured by the same harness. Each trial's requests carry
+the robot id `eval-<trial seed>` and count from 1, as the in-process policy's noise stream does
+(`protocol.keys.trial_robot_id`), so both see the same sampling noise.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from protocol.errors import ErrorCode
-from protocol.keys import KeySpace
+from protocol.keys import KeySpace, trial_robot_id
 from protocol.messages import InferenceRequest
 from robot_client.inference_client import InferenceClient, Outcome
 
@@ -39,15 +40,22 @@ class RemotePolicy:
     ) -> None:
         self.history = history
         self.horizon = horizon
+        self._session, self._keys = session, keys
         self._client = InferenceClient(session, keys, robot_id)
+        self._base_id = robot_id
         self._robot_id = robot_id
         self._timeout = timeout
         self._seq = 0
         self.checkpoint_ids: set[str] = set()
         self.round_trip_ms: list[float] = []
 
-    def reset(self) -> None:
-        """Nothing to clear: the history lives with the caller and seq keeps counting."""
+    def reset(self, seed: int | None = None) -> None:
+        """A trial's start: with `seed`, requests under the trial's own robot id from seq 1 (the
+        server's noise for them follows from the seed); without, seq keeps counting."""
+        if seed is not None:
+            self._robot_id = trial_robot_id(self._base_id, seed)
+            self._client = InferenceClient(self._session, self._keys, self._robot_id)
+            self._seq = 0
 
     def wait_until_served(self, timeout: float) -> None:
         """Block until a server answers (routes appear a moment after connecting)."""

@@ -4,9 +4,11 @@
     plan = policy(states, prev_actions, goals)  # (h,30), (h,12), (h,3) -> (n,12)
 
 It satisfies sim's `SequencePolicy` protocol structurally (no import of sim), and draws noise
-exactly as the served path does (`NoiseSource(seed).draw(robot_id, seq, ...)` with seq counting
-calls from 1 and never reset, like a robot's request numbers), so an in-process and a served lockstep
-run of the same checkpoint see the same noise.
+exactly as the served path does (`NoiseSource(seed).draw(robot_id, seq, ...)`, seq counting calls
+from 1 like a robot's request numbers), so an in-process and a served lockstep run of the same
+checkpoint see the same noise. `reset(trial_seed)` starts a trial on its own stream, robot id
+`eval-<trial_seed>` from seq 1 (`protocol.keys.trial_robot_id`), so each trial's noise follows from its seed;
+`reset()` keeps one stream counting across trials.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from protocol.keys import trial_robot_id
 from server.engine import EngineConfig, InferenceEngine, NoiseSource
 
 
@@ -28,6 +31,7 @@ class EnginePolicy:
         self.checkpoint_id = engine.checkpoint_id
         self.goal_ranges = engine.goal_ranges  # name -> (lo, hi) the checkpoint was trained on
         self._noise = NoiseSource(seed)
+        self._base_id = robot_id
         self._robot_id = robot_id
         # Calls so far: call k draws the noise of seq k. Setting it replays a run from that call.
         self.seq = 0
@@ -42,8 +46,12 @@ class EnginePolicy:
     def default_goal(self) -> np.ndarray:
         return np.asarray(self.engine.default_goal, dtype=np.float32)
 
-    def reset(self) -> None:
-        """Nothing to clear: the history lives with the caller and seq keeps counting."""
+    def reset(self, seed: int | None = None) -> None:
+        """A trial's start: with `seed`, its own noise stream from seq 1; without, seq keeps
+        counting (the history lives with the caller either way)."""
+        if seed is not None:
+            self._robot_id = trial_robot_id(self._base_id, seed)
+            self.seq = 0
 
     def __call__(
         self, states: np.ndarray, prev_actions: np.ndarray, goals: np.ndarray

@@ -32,7 +32,11 @@ class SequencePolicy(Protocol):
         """(h, 30), (h, 12), (h, 3) -> the next n actions (n, 12)."""
         ...
 
-    def reset(self) -> None: ...
+    def reset(self, seed: int | None = None) -> None:
+        """Start a trial. `seed`, the trial's env seed, keys the policy's own randomness (a
+        diffusion policy's sampling noise) for the trial, so a trial's draws depend on its seed
+        alone, not on the trials before it; None keeps one stream going across trials."""
+        ...
 
 
 @runtime_checkable

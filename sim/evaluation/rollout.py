@@ -83,7 +83,7 @@ def rollout(
     if expert:
         policy.reset(env.truth())
     else:
-        policy.reset()
+        policy.reset(seed)
         if heading_hold is not None:
             heading_hold.reset()
         driver = RecedingHorizon(policy)

@@ -29,7 +29,7 @@ class RecordingPolicy:
         self.calls: list[tuple[np.ndarray, np.ndarray]] = []
         self.goals: list[np.ndarray] = []
 
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:
         self.calls.clear()
         self.goals.clear()
 
@@ -130,3 +130,33 @@ def test_another_description_records_the_dynamics_it_applied() -> None:
     recorded = other["per_trial"][0]["dynamics"]
     assert all(recorded[k] == 1.0 for k in DESCRIPTION_OWNED)
     assert recorded["kp_scale"] == own["per_trial"][0]["dynamics"]["kp_scale"] != 1.0
+
+
+def test_a_trials_sampling_noise_follows_from_its_seed_alone(tmp_path) -> None:
+    # A diffusion policy's noise is keyed by the trial's seed: the same trial gives the same
+    # plans whatever ran before it, and trials of other seeds draw other noise.
+    from server.engine_policy import EnginePolicy
+    from trainer.export import export_random_checkpoint
+
+    policy = EnginePolicy.from_path(export_random_checkpoint(tmp_path / "t.onnx", config="tiny"))
+    env = Go1Env()
+    goal, dyn = np.array([0.3, 0.0, 0.27]), Dynamics.nominal()
+    first = rollout(env, policy, goal, dyn, seed=7, max_time=0.4)
+    other = rollout(env, policy, goal, dyn, seed=8, max_time=0.4)
+    again = rollout(env, policy, goal, dyn, seed=7, max_time=0.4)
+    np.testing.assert_array_equal(first.vx, again.vx)
+    assert not np.array_equal(first.vx, other.vx)
+    # The same inputs under two trial seeds: two noise draws, two plans.
+    policy.reset(7)
+    plan_7 = policy(
+        np.zeros((policy.history, 30)),
+        np.zeros((policy.history, 12)),
+        goal[None].repeat(policy.history, 0),
+    )
+    policy.reset(9)
+    plan_9 = policy(
+        np.zeros((policy.history, 30)),
+        np.zeros((policy.history, 12)),
+        goal[None].repeat(policy.history, 0),
+    )
+    assert not np.array_equal(plan_7, plan_9)

@@ -144,7 +144,7 @@ def test_a_policy_that_always_falls_stops_the_shard_instead_of_spinning(tmp_path
     class Collapse:  # legs to the joint limits at once: down within a few ticks
         history, horizon, checkpoint_id = 1, 1, _walk_id()
 
-        def reset(self) -> None: ...
+        def reset(self, seed: int | None = None) -> None: ...
 
         def __call__(self, states, prev_actions, goals) -> np.ndarray:
             return np.tile(np.array([0.0, 2.5, -0.9]), 4)[None]

@@ -59,7 +59,7 @@ class TwoModePolicy:
         self.answers, self.p = answers, p_pace
         self.rng = np.random.default_rng(seed)
 
-    def reset(self) -> None: ...
+    def reset(self, seed: int | None = None) -> None: ...
 
     def __call__(self, states, prev_actions, goals):
         options = self.answers[states.tobytes()]

@@ -26,7 +26,8 @@ from sim.evaluation.suites import SuiteGoal
 class HeldNoisePolicy(EnginePolicy):
     """One noise draw per trial, reused by every tick of it."""
 
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:
+        # One stream across trials (the trial seed ignored), as when the probe ran.
         self.seq += 1
         self._held = self._noise.draw(self._robot_id, self.seq, self.engine.noise_shape)
 
@@ -40,6 +41,9 @@ class MovingSumNoisePolicy(EnginePolicy):
     def __init__(self, *args, window: int, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.window = window
+
+    def reset(self, seed: int | None = None) -> None:
+        """One stream across trials (the trial seed ignored), as when the probe ran."""
 
     def __call__(self, states, prev_actions, goals):
         self.seq += 1
