@@ -7,6 +7,8 @@ Each trial runs a whole `GoalSchedule` (stop and go, forward → turn → forwar
 Per segment: E_v over its steady part (after `settle` s), its gait from the foot contacts, the mean
 speed (a stop segment should stand); per trial: the gait switches between consecutive walking
 segments (a stop in between may change the gait: the paper's trot → stop → pace) and inside them.
+Gait tallies and switches count completed segments only (a fall's segment keeps its gait in the
+per-trial record, for the plot).
 """
 
 from __future__ import annotations
@@ -67,12 +69,14 @@ def segment_metrics(trial: Trial, schedule: GoalSchedule, settle: float = SETTLE
 
 def gait_switches(segments: list[dict]) -> dict[str, int]:
     """Switches between consecutive walking segments' gaits (stops skipped), and inside segments
-    (consecutive 1 s windows of one walking segment with different gaits)."""
-    walking = [s["gait"] for s in segments if not s["stop"] and s["gait"] not in (None, "stand")]
+    (consecutive 1 s windows of one walking segment with different gaits). Only completed
+    segments count: the one a fall ends holds the stumble, which is no gait switch."""
+    done = [s for s in segments if s["completed"] and not s["stop"]]
+    walking = [s["gait"] for s in done if s["gait"] not in (None, "stand")]
     between = sum(a != b for a, b in zip(walking, walking[1:], strict=False))
     inside = 0
-    for s in segments:
-        w = [g for g in s["gait_windows"] if g != "stand"] if not s["stop"] else []
+    for s in done:
+        w = [g for g in s["gait_windows"] if g != "stand"]
         inside += sum(a != b for a, b in zip(w, w[1:], strict=False))
     return {"between_segments": int(between), "inside_segments": int(inside)}
 
@@ -131,7 +135,7 @@ def _aggregate(schedule: GoalSchedule, per_trial: list[dict]) -> dict:
         evs = [c["ev_pct"] for c in cells if c["completed"] and c["ev_pct"] is not None]
         gaits: dict[str, int] = {}
         for c in cells:
-            if c["gait"]:
+            if c["gait"] and c["completed"]:  # a segment cut by a fall: its gait is the stumble
                 gaits[c["gait"]] = gaits.get(c["gait"], 0) + 1
         seg_rows.append(
             {

@@ -89,3 +89,24 @@ def test_eval_cli_runs_transitions_on_another_description(tmp_path) -> None:
     gaits = [s["gaits"] for s in stop_and_go["segments"]]
     assert gaits[1] == {"stand": 1} and gaits[0] == {"trot": 1}
     assert (tmp_path / "plots" / "stop_and_go_0.5_0_contacts.png").is_file()
+
+
+def test_a_segment_cut_by_a_fall_is_no_gait_switch() -> None:
+    # Trot through the first segment, then stumble (bound-like contacts) and fall 3 s into the
+    # second: the fall is reported as a fall, not as a switch to another gait.
+    from sim.evaluation.transitions import _aggregate
+
+    s = GoalSchedule("f_t_f", ((5.0, (0.4, 0.0, 0.27)), (5.0, (0.3, 0.3, 0.27))))
+    bound = np.array([[1, 1, 0, 0], [0, 0, 1, 1]], dtype=bool)
+    contacts = np.concatenate([_pattern(TROT, 250), _pattern(bound, 150)])
+    trial = _trial(s, contacts, np.full(400, 0.4))
+    trial.fallen[-1] = True
+    seg = segment_metrics(trial, s)
+    assert [x["completed"] for x in seg] == [True, False]
+    assert seg[1]["gait"] == "bound"  # kept in the trial's record (the plot shades it)
+    assert gait_switches(seg) == {"between_segments": 0, "inside_segments": 0}
+    agg = _aggregate(
+        s, [{"fell": True, "duration_s": 8.0, "segments": seg, "switches": gait_switches(seg)}]
+    )
+    assert agg["trials_with_a_switch"] == 0
+    assert agg["segments"][0]["gaits"] == {"trot": 1} and agg["segments"][1]["gaits"] == {}
