@@ -4,7 +4,7 @@
 
 const GOAL_FIELDS = ["vx", "yaw_rate", "height"];
 // model: GET /robot-model (the geoms the 3D view draws); names: checkpoint id -> name
-const state = { checkpoint: null, robots: new Map(), model: null, names: new Map() };
+const state = { checkpoint: null, robots: new Map(), model: null, names: new Map(), connectedOnce: false };
 
 const $ = (sel, root = document) => root.querySelector(sel);
 
@@ -123,7 +123,9 @@ function ensureRobot(robotId) {
   el.dataset.robot = robotId;
   $(".robot-id", el).textContent = robotId;
   robot = {
-    id: robotId, el, sliders: {}, goal: null, timer: null, view: null,
+    // editing: the fields moved here since they were last sent; a goal from elsewhere (another
+    // tab, a reconnect) updates every other field, so the next send carries it along.
+    id: robotId, el, sliders: {}, goal: null, timer: null, view: null, editing: new Set(),
     plots: new TelemetryPlots($("canvas.plots", el)),
   };
   for (const field of GOAL_FIELDS) {
@@ -136,7 +138,11 @@ function ensureRobot(robotId) {
     input.className = `goal-${field}`;
     const value = document.createElement("span");
     value.className = "value";
-    input.addEventListener("input", () => { value.textContent = (+input.value).toFixed(2); scheduleGoal(robot); });
+    input.addEventListener("input", () => {
+      robot.editing.add(field);
+      value.textContent = shown(input);
+      scheduleGoal(robot);
+    });
     input.addEventListener("change", () => sendGoal(robot));
     row.append(label, input, value);
     $(".sliders", el).appendChild(row);
@@ -146,6 +152,13 @@ function ensureRobot(robotId) {
   $("#robots").appendChild(el);
   applyRanges(robot);
   return robot;
+}
+
+// The slider's value with as many decimals as its step, so two values it can send never read alike.
+function shown(input) {
+  const step = parseFloat(input.step);
+  const decimals = step > 0 ? Math.max(2, Math.ceil(-Math.log10(step) - 1e-9)) : 2;
+  return (+input.value).toFixed(decimals);
 }
 
 function applyRanges(robot) {
@@ -160,8 +173,8 @@ function applyRanges(robot) {
     input.step = span > 0 ? String(10 ** Math.floor(Math.log10(span / 100))) : "0.01";
     input.disabled = !cp;
     const current = robot.goal ? robot.goal[field] : cp && cp.default_goal ? cp.default_goal[field] : range[0];
-    input.value = current;
-    value.textContent = (+input.value).toFixed(2);
+    if (!robot.editing.has(field)) input.value = current;
+    value.textContent = shown(input);
   }
 }
 
@@ -179,7 +192,13 @@ async function sendGoal(robot) {
     robot.goal = goal;
     say(`goal #${goal.seq} sent to ${robot.id}`, true);
   } catch (err) {
-    say(err.message);
+    say(`${err.message} (not sent: the sliders show the last goal sent)`);
+  } finally {
+    // Fields moved again while the request was out stay as the operator left them.
+    for (const field of GOAL_FIELDS) {
+      if (parseFloat(robot.sliders[field].input.value) === body[field]) robot.editing.delete(field);
+    }
+    applyRanges(robot);
   }
 }
 
@@ -200,6 +219,13 @@ function onTelemetry(t) {
   $(".misses", el).textContent = t.deadline_misses;
   $(".tick", el).textContent = t.tick;
   $(".gait", el).textContent = t.gait || "–";
+  // The goal the robot follows, which is not the last one sent when it restarted since (a robot
+  // starts on its own default goal and the server never re-sends one unasked).
+  const follows = $(".goal-in-force", el);
+  follows.textContent = t.goal.map((v) => v.toFixed(2)).join(", ");
+  const sent = robot.goal;
+  follows.classList.toggle("differs", !!sent && GOAL_FIELDS.some((f, i) => Math.abs(sent[f] - t.goal[i]) > 1e-3));
+  follows.title = follows.classList.contains("differs") ? "differs from the last goal sent" : "";
   const label = checkpointLabel(t.checkpoint_id);
   if (t.checkpoint_id && !state.names.has(t.checkpoint_id)) {
     state.names.set(t.checkpoint_id, "?");
@@ -233,6 +259,10 @@ function connectEvents() {
     const data = JSON.parse(e.data);
     $("#server-id").textContent = data.server_id;
     setCheckpoint(data.checkpoint);
+    // A reconnect (server restart, network): goals and checkpoints may have changed meanwhile,
+    // and events missed in the gap are not replayed, so read them again.
+    if (state.connectedOnce) loadStatus().then(loadCheckpoints).catch((err) => say(err.message));
+    state.connectedOnce = true;
     document.body.dataset.events = "connected";
   });
   source.addEventListener("telemetry", (e) => onTelemetry(JSON.parse(e.data)));
@@ -240,7 +270,7 @@ function connectEvents() {
     const goal = JSON.parse(e.data);
     const robot = ensureRobot(goal.robot_id);
     robot.goal = goal;
-    if (document.activeElement === null || !robot.el.contains(document.activeElement)) applyRanges(robot);
+    applyRanges(robot); // fields being moved here keep the operator's value
   });
   source.addEventListener("checkpoint", (e) => { setCheckpoint(JSON.parse(e.data)); loadCheckpoints(); });
   source.onerror = () => { document.body.dataset.events = "reconnecting"; };
