@@ -60,6 +60,13 @@ def run(models: list[str], batches: list[int], calls: int) -> list[dict]:
                     sess = ort.InferenceSession(
                         str(path), providers=[provider, "CPUExecutionProvider"]
                     )
+                    if sess.get_providers()[0] != provider:
+                        # ORT falls back to the CPU when a provider fails to load (missing CUDA
+                        # or TensorRT libraries): such a row would time the CPU under a GPU name.
+                        print(
+                            f"skipped {name}/{graph} on {provider}: ORT ran {sess.get_providers()}"
+                        )
+                        continue
                     for batch in batches:
                         rng = np.random.default_rng(0)
                         feed = {

@@ -61,12 +61,14 @@ def _telemetry(session, stop: threading.Event) -> None:  # type: ignore[no-untyp
         token.undeclare()
 
 
-def _latencies(session, history: int, duration: float) -> list[float]:  # type: ignore[no-untyped-def]
+def _latencies(session, history: int, duration: float) -> tuple[list[float], int]:  # type: ignore[no-untyped-def]
+    """Round trips (ms) of the requests answered OK, and how many were not (error or timeout):
+    a flood that makes requests fail must not read as a faster, smaller sample."""
     from robot_client.inference_client import InferenceClient
 
     client = InferenceClient(session, KEYS, "bench")
     rng = np.random.default_rng(0)
-    out, seq = [], 0
+    out, failed, seq = [], 0, 0
     end = time.monotonic() + duration
     while time.monotonic() < end:
         seq += 1
@@ -80,8 +82,10 @@ def _latencies(session, history: int, duration: float) -> list[float]:  # type: 
         t0 = time.perf_counter()
         if any(result.ok for result in client.query(req, timeout=1.0)):
             out.append((time.perf_counter() - t0) * 1e3)
+        else:
+            failed += 1
         time.sleep(max(0.0, 0.02 - (time.perf_counter() - t0)))
-    return out
+    return out, failed
 
 
 def run(checkpoint: Path, streams: int, duration: float) -> dict:
@@ -101,7 +105,7 @@ def run(checkpoint: Path, streams: int, duration: float) -> dict:
             pump = threading.Thread(target=_telemetry, args=(session, stop), daemon=True)
             pump.start()
             _latencies(session, history, 1.0)  # warm-up: routes, first batches
-            lat = _latencies(session, history, duration)
+            lat, failed = _latencies(session, history, duration)
             stop.set()
             pump.join(5)
             for sock in socks:
@@ -109,10 +113,11 @@ def run(checkpoint: Path, streams: int, duration: float) -> dict:
     return {
         "streams_opened": streams,
         "streams_accepted": accepted,
-        "requests": len(lat),
-        "p50_ms": float(np.percentile(lat, 50)),
-        "p95_ms": float(np.percentile(lat, 95)),
-        "p99_ms": float(np.percentile(lat, 99)),
+        "requests": len(lat) + failed,
+        "failed": failed,  # not answered OK within 1 s: left out of the percentiles below
+        "p50_ms": float(np.percentile(lat, 50)) if lat else float("nan"),
+        "p95_ms": float(np.percentile(lat, 95)) if lat else float("nan"),
+        "p99_ms": float(np.percentile(lat, 99)) if lat else float("nan"),
     }
 
 

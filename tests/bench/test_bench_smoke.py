@@ -127,6 +127,7 @@ def test_sse_flood_json_layout(tmp_path: Path) -> None:
     rows = json.loads(out.read_text())
     assert [(r["streams_opened"], r["streams_accepted"]) for r in rows] == [(0, 0), (40, 32)]
     assert all(r["requests"] > 0 and math.isfinite(r["p95_ms"]) for r in rows)
+    assert all(0 <= r["failed"] <= r["requests"] for r in rows)  # counted, not dropped
 
 
 def _inference(tmp_path: Path, *args: str, timeout: float = 120) -> tuple[dict, str]:
