@@ -121,7 +121,8 @@ class EvalSettings(Settings):
 
     policy: str = Field(description="expert:NAME or another registered prefix (checkpoint:PATH)")
     suite: str = Field("paper", description="paper, smoke or transitions (goal schedules)")
-    trials: int = Field(5, ge=1, description="trials per goal")
+    # At most 100: trial_seed gives each goal 100 env seeds; more would rerun another trial's.
+    trials: int = Field(5, ge=1, le=100, description="trials per goal (at most 100)")
     json_out: str = Field(
         "", description="write the results JSON here", json_schema_extra={"flag": "--json"}
     )
@@ -137,7 +138,12 @@ class EvalSettings(Settings):
         "(extra: rerun)",
     )
     plots: str = Field("", description="directory for contact-map and velocity plots")
-    seed: int = Field(0, description="trial k of a goal uses seed+k")
+    seed: int = Field(
+        0,
+        ge=0,
+        description="trial k of goal g runs env seed 1000*seed + 100*g + k (a schedule's: "
+        "1000*seed + 500 + 100*g + k), which also keys its dynamics and sampling noise",
+    )
     via: Literal["inprocess", "zenoh"] = Field(
         "inprocess",
         description="zenoh: run checkpoint:PATH through a real server process and the Zenoh client",

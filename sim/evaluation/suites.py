@@ -122,7 +122,9 @@ def trial_dynamics(
 
 def trial_seed(seed: int, goal_index: int, trial: int) -> int:
     """The env seed (kick timing, sensor noise) of trial `trial` of goal `goal_index` in a run at
-    `seed`; with `trial_dynamics` it names the trial, so a replay or probe reruns what eval ran."""
+    `seed`; with `trial_dynamics` it names the trial, so a replay or probe reruns what eval ran.
+    Distinct for up to 5 goals (and 5 schedules, see `schedule_trial_seed`) of up to 100 trials,
+    (`diffuseloco eval` refuses more trials; a test holds every suite to the goal count)."""
     return seed * 1000 + goal_index * 100 + trial
 
 

@@ -160,3 +160,20 @@ def test_a_trials_sampling_noise_follows_from_its_seed_alone(tmp_path) -> None:
         goal[None].repeat(policy.history, 0),
     )
     assert not np.array_equal(plan_7, plan_9)
+
+
+def test_every_trial_of_every_suite_runs_its_own_env_seed() -> None:
+    from sim.cli import EvalSettings
+    from sim.evaluation.suites import SCHEDULES
+
+    trials = EvalSettings.model_fields["trials"].metadata[-1].le  # the most eval accepts
+    seen: set[int] = set()
+    for seed in (0, 1, 2):
+        for goals in SUITES.values():
+            for g in range(len(goals)):
+                seen.update(trial_seed(seed, g, k) for k in range(trials))
+        for schedules in SCHEDULES.values():
+            for si in range(len(schedules)):
+                seen.update(schedule_trial_seed(seed, si, k) for k in range(trials))
+    per_seed = max(len(v) for v in SUITES.values()) + max(len(v) for v in SCHEDULES.values())
+    assert len(seen) == 3 * per_seed * trials
