@@ -140,7 +140,10 @@ def window_gaits(
 
 def dominant_gait(shares: dict[str, float]) -> str:
     """The gait with the largest share (`gait_share`'s output); 'none' when nothing was classified
-    (a trial that fell before its steady part)."""
+    (a trial that fell before its steady part). A tie goes to the first name in the shares' order,
+    which is alphabetical (bound, pace, pronk, stand, trot): a small bias, kept so the counts
+    committed from these files reproduce (75 of the 22,115 committed trials tie, 6 of them pace
+    and trot, all read as pace)."""
     return max(shares, key=shares.get) if shares else "none"
 
 
