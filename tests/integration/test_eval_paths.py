@@ -13,7 +13,7 @@ from trainer.export import export_random_checkpoint
 
 def _eval(tmp_path, ckpt, via: str) -> dict:
     out = tmp_path / f"{via}.json"
-    argv = ["eval", "--policy", f"checkpoint:{ckpt}", "--goal", "0.3,0,0.27", "--trials", "1"]
+    argv = ["eval", "--policy", f"checkpoint:{ckpt}", "--goal", "0.3,0,0.27", "--trials", "2"]
     argv += ["--duration", "1.0", "--via", via, "--json", str(out)]
     assert main(argv) == 0
     return json.loads(out.read_text())
@@ -23,9 +23,12 @@ def test_served_and_in_process_trajectories_are_identical(tmp_path) -> None:
     ckpt = export_random_checkpoint(tmp_path / "tiny.onnx", config="tiny")
     local = _eval(tmp_path, ckpt, "inprocess")
     served = _eval(tmp_path, ckpt, "zenoh")
-    a, b = local["results"][0]["per_trial"][0], served["results"][0]["per_trial"][0]
-    assert a["fell"] == b["fell"]
-    np.testing.assert_allclose(a["distance_m"], b["distance_m"], rtol=1e-6)
+    # Two trials: the second runs under its own trial robot id and noise stream on both paths.
+    for a, b in zip(
+        local["results"][0]["per_trial"], served["results"][0]["per_trial"], strict=True
+    ):
+        assert a["fell"] == b["fell"]
+        np.testing.assert_allclose(a["distance_m"], b["distance_m"], rtol=1e-6)
     assert served["via"] == "zenoh" and served["served"]["requests"] > 10
     assert served["served"]["checkpoint_ids"] == [local["checkpoint_id"]]
     assert local["checkpoint_id"] == checkpoint_id_of(ckpt.read_bytes())
