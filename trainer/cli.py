@@ -103,7 +103,7 @@ def parse_expert_counts(text: str) -> dict[str, int]:
 
 def _train(args: argparse.Namespace) -> int:
     from trainer.config import get_config
-    from trainer.train import ResumeMismatch, train
+    from trainer.train import ConfigConflict, ResumeMismatch, train
 
     settings: TrainSettings = from_args(args)
     cfg = get_config(settings.config)
@@ -162,7 +162,7 @@ def _train(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"interrupted; resume with the same command (checkpoint in {out / 'last.pt'})")
         return 130
-    except ResumeMismatch as exc:
+    except (ResumeMismatch, ConfigConflict) as exc:
         raise SettingsError(str(exc)) from exc
     finally:
         _close_distributed()

@@ -47,9 +47,15 @@ class ResumeMismatch(ValueError):
     """The run folder holds a run that these settings or this data cannot continue."""
 
 
+class ConfigConflict(ValueError):
+    """Two settings that are each valid but cannot train together."""
+
+
 # TrainConfig fields a resumed run must keep (the budget may grow: the lineage runs 3 M -> 6 M -> 12 M),
 # besides the global batch (batch_size x ranks: a 2-rank run may go on in 1 rank at twice the batch).
-RESUME_FIXED_TRAIN_FIELDS = ("seed", "val_fraction")
+# A resume restores the optimizer's state, its learning rate, weight decay and betas included:
+# other values given for those would be recorded in config.json and the export, and not used.
+RESUME_FIXED_TRAIN_FIELDS = ("seed", "val_fraction", "lr", "weight_decay", "adam_betas")
 
 
 @dataclass
@@ -170,8 +176,16 @@ def train(
     `stop_after_steps` ends the run early after that many optimizer steps with a checkpoint, as
     an interruption would (used by the resume test).
     """
-    ctx = setup_distributed(device)
     tc, mc = cfg.train, cfg.model
+    if tc.action_quantile > 0 and mc.clip_sample <= 1.0:
+        # The quantile normalizer maps [q, 1 - q] onto +-1; a sampler clipped at +-1 could never
+        # produce the 2q of the targets beyond it.
+        raise ConfigConflict(
+            f"`action_quantile` {tc.action_quantile} puts the action tails beyond +-1, where "
+            f"`clip_sample` {mc.clip_sample} cuts every sample: pass a larger clip_sample (the "
+            "ablations use 5)."
+        )
+    ctx = setup_distributed(device)
     out = Path(out_dir)
     if ctx.device.type == "cpu":
         torch.set_num_threads(tc.num_threads or os.cpu_count() or 1)
@@ -233,7 +247,8 @@ def train(
                 f"Got {mc}, the run has {saved.model}."
             )
         # Another seed or validation share picks another split (held-out episodes would be
-        # trained on); another global batch maps the saved step onto another place in the data.
+        # trained on); another global batch maps the saved step onto another place in the data;
+        # the optimizer's saved state would override another lr, weight decay or betas.
         changed = [
             f"{name} {getattr(saved.train, name)} -> {getattr(tc, name)}"
             for name in RESUME_FIXED_TRAIN_FIELDS

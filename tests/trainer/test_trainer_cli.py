@@ -60,6 +60,7 @@ def test_bad_values_are_one_line_errors(synthetic_zarr, tmp_path, capsys) -> Non
         (["--samples", "0"], "samples"),
         (["--batch-size", "0"], "batch_size"),
         (["--start-expert-repeats", "pace=3"], "start_ticks"),
+        (["--action-quantile", "0.005"], "clip_sample"),  # valid alone, not with the default clip
     ):
         assert main([*argv, *bad]) == 2
         err = capsys.readouterr().err

@@ -76,14 +76,23 @@ def test_resume_refuses_a_different_model(synthetic_zarr, tmp_path) -> None:
 
 def test_resume_refuses_another_seed_or_batch_size(synthetic_zarr, tmp_path) -> None:
     train(synthetic_zarr, _tiny(2), tmp_path, progress=False)
-    for change in ({"seed": 5}, {"batch_size": 4}):
+    for change in ({"seed": 5}, {"batch_size": 4}, {"lr": 1e-4}, {"adam_betas": (0.9, 0.99)}):
         other = _tiny(4)
         other.train = dataclasses.replace(other.train, **change)
-        with pytest.raises(ValueError, match="changed: (seed|global batch)"):
+        with pytest.raises(ValueError, match="changed: (seed|global batch|lr|adam_betas)"):
             train(synthetic_zarr, other, tmp_path, progress=False)
     assert load_run(tmp_path).step == 2  # nothing written by the refusals
     train(synthetic_zarr, _tiny(4), tmp_path, progress=False)  # a longer budget resumes
     assert load_run(tmp_path).step == 4
+
+
+def test_quantile_actions_need_a_sampler_clip_beyond_them(synthetic_zarr, tmp_path) -> None:
+    cfg = _tiny(2)
+    cfg.train = dataclasses.replace(cfg.train, action_quantile=0.005)
+    with pytest.raises(ValueError, match="clip_sample"):
+        train(synthetic_zarr, cfg, tmp_path / "clip1", progress=False)
+    cfg.model = dataclasses.replace(cfg.model, clip_sample=5.0)
+    assert train(synthetic_zarr, cfg, tmp_path / "clip5", progress=False)["step"] == 2
 
 
 def test_resume_refuses_other_data(synthetic_zarr, tmp_path) -> None:
