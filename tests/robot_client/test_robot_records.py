@@ -26,22 +26,25 @@ def test_latency_series_keep_only_the_last_window() -> None:
     assert summary.as_dict()["server_ms"]["max"] == 1.0
 
 
+def _state(episode: int, tick: int, fill: float = 0.0) -> RobotState:
+    """Robot go1's state sample of `tick`, every entry `fill`, walking at 0.5 m/s."""
+    return RobotState(
+        "go1",
+        episode,
+        tick,
+        float(tick),
+        np.full(STATE_DIM, fill, np.float32),
+        np.full(ACTION_DIM, fill, np.float32),
+        np.array([0.5, 0.0, 0.27], np.float32),
+    )
+
+
 def test_recordings_joined_after_tick_0_are_history_until_their_past_is_known(tmp_path) -> None:
     # Ticks 40-44 (the recorder joined late), a lost sample, then 46-119; and a whole episode.
     recorder = EpisodeRecorder()
     for episode, ticks in ((1, [*range(40, 45), *range(46, 120)]), (2, range(0, 80))):
         for t in ticks:
-            recorder.add_state(
-                RobotState(
-                    "go1",
-                    episode,
-                    t,
-                    float(t),
-                    np.full(STATE_DIM, t, np.float32),
-                    np.full(ACTION_DIM, t, np.float32),
-                    np.array([0.5, 0.0, 0.27], np.float32),
-                )
-            )
+            recorder.add_state(_state(episode, t, fill=t))
     recorder.write(tmp_path / "rec.zarr")
     data = load_zarr(tmp_path / "rec.zarr")
     np.testing.assert_array_equal(data.episode_ends, [5, 79, 159])
@@ -80,17 +83,7 @@ def test_each_row_gets_its_own_episodes_telemetry(tmp_path) -> None:
     recorder = EpisodeRecorder()
     for episode, vx, ticks in ((0, 1.11, range(30)), (1, 2.22, range(20))):
         for t in ticks:
-            recorder.add_state(
-                RobotState(
-                    "go1",
-                    episode,
-                    t,
-                    float(t),
-                    np.zeros(STATE_DIM, np.float32),
-                    np.zeros(ACTION_DIM, np.float32),
-                    np.array([0.5, 0.0, 0.27], np.float32),
-                )
-            )
+            recorder.add_state(_state(episode, t))
             if not (episode == 1 and t == 7):  # one telemetry sample of episode 1 lost
                 recorder.add_telemetry(_telemetry(t, vx))
     recorder.write(tmp_path / "rec.zarr")

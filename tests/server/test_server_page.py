@@ -35,14 +35,33 @@ def page() -> Iterator[Any]:
             browser.close()
 
 
-def test_slider_publishes_goal_and_telemetry_shows(
-    server: RunningServer, robot_session: Any, page: Any
-) -> None:
+def _goals_of_a_present_robot(robot_session: Any) -> tuple[queue.Queue[Goal], Any, Any]:
+    """Robot go1 holds its liveliness token; the goals published to it land in the queue."""
     goals: queue.Queue[Goal] = queue.Queue()
     sub = robot_session.declare_subscriber(
         KEYS.goal("go1"), lambda s: goals.put(decode(s.payload.to_bytes(), Goal))
     )
-    _present = declare_robot(robot_session, "go1")
+    return goals, sub, declare_robot(robot_session, "go1")
+
+
+def _robot_card(server: RunningServer, robot_session: Any, page: Any) -> Any:
+    """Open the page with the token set; robot go1's card, which appears once its telemetry does."""
+    page.goto(server.http_url + "/")
+    page.wait_for_selector("body[data-events=connected]", timeout=10_000)
+    page.fill("#token", TOKEN)
+    card = page.locator(".robot[data-robot=go1]")
+    deadline = time.monotonic() + 10
+    while card.count() == 0 and time.monotonic() < deadline:
+        publish_telemetry(robot_session, "go1", vx=0.25, mode="policy", latency_ms=4.2, tick=1)
+        time.sleep(0.1)
+    assert card.count() == 1
+    return card
+
+
+def test_slider_publishes_goal_and_telemetry_shows(
+    server: RunningServer, robot_session: Any, page: Any
+) -> None:
+    goals, sub, _present = _goals_of_a_present_robot(robot_session)
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     # The page must work under its Content-Security-Policy: a violation is a console error.
@@ -51,16 +70,7 @@ def test_slider_publishes_goal_and_telemetry_shows(
         lambda msg: errors.append(msg.text) if "Content Security Policy" in msg.text else None,
     )
 
-    page.goto(server.http_url + "/")
-    page.wait_for_selector("body[data-events=connected]", timeout=10_000)
-    page.fill("#token", TOKEN)
-    # a robot appears on the page once its telemetry arrives
-    card = page.locator(".robot[data-robot=go1]")
-    deadline = time.monotonic() + 10
-    while card.count() == 0 and time.monotonic() < deadline:
-        publish_telemetry(robot_session, "go1", vx=0.25, mode="policy", latency_ms=4.2, tick=1)
-        time.sleep(0.1)
-    assert card.count() == 1
+    card = _robot_card(server, robot_session, page)
     assert page.locator("#active-checkpoint").inner_text().startswith("a.onnx")
 
     slider = card.locator("input.goal-vx")
@@ -94,19 +104,8 @@ def _wait_value(locator: Any, expected: float, timeout_s: float = 5.0) -> None:
 def test_sliders_follow_goals_from_elsewhere_and_never_show_an_unsent_one(
     server: RunningServer, robot_session: Any, page: Any
 ) -> None:
-    goals: queue.Queue[Goal] = queue.Queue()
-    sub = robot_session.declare_subscriber(
-        KEYS.goal("go1"), lambda s: goals.put(decode(s.payload.to_bytes(), Goal))
-    )
-    _present = declare_robot(robot_session, "go1")
-    page.goto(server.http_url + "/")
-    page.wait_for_selector("body[data-events=connected]", timeout=10_000)
-    page.fill("#token", TOKEN)
-    card = page.locator(".robot[data-robot=go1]")
-    deadline = time.monotonic() + 10
-    while card.count() == 0 and time.monotonic() < deadline:
-        publish_telemetry(robot_session, "go1", vx=0.0, mode="policy", tick=1)
-        time.sleep(0.1)
+    goals, sub, _present = _goals_of_a_present_robot(robot_session)
+    card = _robot_card(server, robot_session, page)
     vx, yaw = card.locator("input.goal-vx"), card.locator("input.goal-yaw_rate")
     vx.focus()
     page.keyboard.press("ArrowRight")
