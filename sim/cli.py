@@ -34,6 +34,12 @@ class CollectSettings(Settings):
     stop_probability: float | None = Field(
         None, description="share of goal segments that are stops (default 0.2); 0: never stop"
     )
+    stop_time: str = Field("", description="lo,hi s: length of a stop (default 1,3)")
+    first_stop_probability: float | None = Field(
+        None,
+        description="share of episodes that begin standing for a stop's length, then walk off "
+        "in a gait drawn anew (default 0)",
+    )
     action_noise: float | None = Field(
         None,
         description="share of episodes whose applied joint targets get time-correlated noise "
@@ -68,13 +74,15 @@ class CollectSettings(Settings):
             kwargs["experts"] = tuple(e.strip() for e in self.experts.split(",") if e.strip())
         if self.shard_size:
             kwargs["shard_size"] = self.shard_size
-        if self.episode_time:
-            bounds = [float(x) for x in self.episode_time.split(",")]
-            if len(bounds) != 2:
-                raise ValueError(f"`episode_time` must be lo,hi. Got {self.episode_time!r}.")
-            kwargs["episode_time"] = (bounds[0], bounds[1])
-        if self.stop_probability is not None:
-            kwargs["stop_probability"] = self.stop_probability
+        for name in ("episode_time", "stop_time"):
+            if text := getattr(self, name):
+                bounds = [float(x) for x in text.split(",")]
+                if len(bounds) != 2:
+                    raise ValueError(f"`{name}` must be lo,hi. Got {text!r}.")
+                kwargs[name] = (bounds[0], bounds[1])
+        for name in ("stop_probability", "first_stop_probability"):
+            if (value := getattr(self, name)) is not None:
+                kwargs[name] = value
         if self.action_noise is not None:
             from sim.randomization import DynamicsRanges
 
@@ -120,7 +128,9 @@ class EvalSettings(Settings):
     """What `diffuseloco eval` can be told (sim.evaluation.cli.run_eval reads them)."""
 
     policy: str = Field(description="expert:NAME or another registered prefix (checkpoint:PATH)")
-    suite: str = Field("paper", description="paper, smoke or transitions (goal schedules)")
+    suite: str = Field(
+        "paper", description="paper, smoke, or the goal schedules transitions or stands"
+    )
     # At most 100: trial_seed gives each goal 100 env seeds; more would rerun another trial's.
     trials: int = Field(5, ge=1, le=100, description="trials per goal (at most 100)")
     json_out: str = Field(

@@ -113,6 +113,10 @@ class CollectConfig:
     # from the same stand, as at an episode start, so the next gait is not implied by the last.
     stop_probability: float = 0.2
     stop_time: tuple[float, float] = (1.0, 3.0)
+    # A share of the episodes that begin with a stop: the expert stands from the start for a
+    # `stop_time` draw, then walks off in a gait drawn anew (such an episode is never handed
+    # over). 0 (the default) draws no random number for it, so earlier datasets come out the same.
+    first_stop_probability: float = 0.0
     switch_at_stops: bool = True
     ranges: DynamicsRanges = field(default_factory=DynamicsRanges)
     handover: HandoverConfig | None = None
@@ -133,6 +137,10 @@ class CollectConfig:
             )
         if not 0.0 <= self.stop_probability < 1.0:
             raise ValueError(f"`stop_probability` must lie in [0, 1). Got {self.stop_probability}.")
+        if not 0.0 <= self.first_stop_probability <= 1.0:
+            raise ValueError(
+                f"`first_stop_probability` must lie in [0, 1]. Got {self.first_stop_probability}."
+            )
         for name in ("episode_time", "goal_interval", "stop_time"):
             lo, hi = getattr(self, name)
             if not 0.0 < lo <= hi:
@@ -163,6 +171,8 @@ class CollectConfig:
             blob.pop("handover")
         elif self.handover.takeover == "reset":  # and those before the takeover was named, theirs
             blob["handover"].pop("takeover")
+        if not self.first_stop_probability:  # and before episodes could begin standing, theirs
+            blob.pop("first_stop_probability")
         blob["gaits"] = {n: dataclasses.asdict(GAITS[n]) for n in self.experts}
         blob["goal_ranges"] = {n: GOAL_RANGES[n].as_dict() for n in self.experts}
         blob["feedback_gains"] = dataclasses.asdict(FeedbackGains())
@@ -206,17 +216,21 @@ def run_episode(
     expert.reset(env.truth())
     n_ticks = min(max_ticks, round(rng.uniform(*cfg.episode_time) / CONTROL_DT))
     rec = {key: [] for key in DATA_KEYS}
-    goal = _sample_goal(rng, cfg, expert.goal_range)
-    next_goal = round(rng.uniform(*cfg.goal_interval) / CONTROL_DT)
+    stopped = bool(cfg.first_stop_probability) and rng.random() < cfg.first_stop_probability
+    if stopped:  # stand from the start; the next segment walks (a stop never follows a stop)
+        goal = np.array([0.0, 0.0, go1.DEFAULT_GOAL["height"]])
+        next_goal = round(rng.uniform(*cfg.stop_time) / CONTROL_DT)
+    else:
+        goal = _sample_goal(rng, cfg, expert.goal_range)
+        next_goal = round(rng.uniform(*cfg.goal_interval) / CONTROL_DT)
     policy_ticks, driver = 0, None
-    if cfg.handover is not None and rng.random() < cfg.handover.probability:
+    if cfg.handover is not None and not stopped and rng.random() < cfg.handover.probability:
         policy_ticks = int(rng.integers(cfg.handover.ticks[0], cfg.handover.ticks[1] + 1))
         if policy_ticks >= n_ticks:  # a shard's last, cut episode: the expert's ticks come first
             policy_ticks = 0
         else:
             handover_policy.reset()
             driver = RecedingHorizon(handover_policy)
-    stopped = False
     fell_under = None
     prev_action = None
     for tick in range(n_ticks):

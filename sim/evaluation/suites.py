@@ -61,9 +61,14 @@ class GoalSchedule:
         return np.asarray(self.segments[-1][1], dtype=np.float64)
 
 
-def _stop_and_go(cycles: int = 3, vx: float = 0.5) -> GoalSchedule:
-    walk, stop = (5.0, (vx, 0.0, DEFAULT_HEIGHT)), (2.0, (0.0, 0.0, DEFAULT_HEIGHT))
-    return GoalSchedule("stop_and_go_0.5", (walk, stop) * cycles + (walk,))
+STOP_GOAL = (0.0, 0.0, DEFAULT_HEIGHT)
+
+
+def _stop_and_go(
+    cycles: int = 3, stop_s: float = 2.0, name: str = "stop_and_go_0.5"
+) -> GoalSchedule:
+    walk, stop = (5.0, (0.5, 0.0, DEFAULT_HEIGHT)), (stop_s, STOP_GOAL)
+    return GoalSchedule(name, (walk, stop) * cycles + (walk,))
 
 
 # Paper Fig. 5 and its appendix: gait transitions under changing goals.
@@ -86,6 +91,13 @@ SCHEDULES: dict[str, tuple[GoalSchedule, ...]] = {
                 (5.0, (0.3, 0.0, DEFAULT_HEIGHT)),
             ),
         ),
+    ),
+    # Standing still: from the start, and stops longer than the data's (collect's `stop_time`,
+    # 1-3 s by default) before walking on. A robot is told to stand for as long as its user likes.
+    "stands": (
+        GoalSchedule("stand_20", ((20.0, STOP_GOAL),)),
+        _stop_and_go(cycles=2, stop_s=4.0, name="stop_4_and_go_0.5"),
+        _stop_and_go(cycles=2, stop_s=8.0, name="stop_8_and_go_0.5"),
     ),
 }
 

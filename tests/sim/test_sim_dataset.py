@@ -166,6 +166,43 @@ def test_stops_and_switches_between_experts(tmp_path: Path) -> None:
         load_zarr(out, ("trot",))
 
 
+def test_episodes_can_begin_standing_for_a_stop_length(tiny, tmp_path: Path) -> None:
+    """With `first_stop_probability` 1 every episode stands still from tick 0 for a `stop_time`
+    draw, then walks off; the default draws nothing for it and keeps the fingerprint."""
+    _, cfg = tiny
+    out = tmp_path / "first_stop.zarr"
+    standing = CollectConfig(
+        **{
+            **cfg.__dict__,
+            "out": str(out),
+            "episode_time": (4.0, 5.0),
+            "stop_time": (1.5, 2.0),
+            "first_stop_probability": 1.0,
+        }
+    )
+    assert standing.fingerprint() != cfg.fingerprint()
+    assert "first_stop_probability" not in json.dumps(LocomotionDataset(tiny[0]).attrs)
+    collect(standing, show_progress=False)
+    ds = LocomotionDataset(out)
+    goals, contacts = ds.array("goal"), ds.array("foot_contacts").astype(bool)
+    speed = np.linalg.norm(ds.array("base_lin_vel")[:, :2], axis=1)
+    starts = np.concatenate([[0], ds.episode_ends[:-1]])
+    for start, end in zip(starts, ds.episode_ends, strict=True):
+        stop = (goals[start:end, 0] == 0) & (goals[start:end, 1] == 0)
+        # The first moving goal's tick (a shard's cut episode may end while standing).
+        first_walk = len(stop) if stop.all() else int(np.argmin(stop))
+        assert stop[:first_walk].all() and first_walk <= 100  # at most 2 s of standing
+        assert first_walk >= 75 or first_walk == len(stop)  # at least 1.5 s, unless cut
+        assert contacts[start + 25 : start + first_walk].all()  # four feet down after 0.5 s
+        assert speed[start + 25 : start + first_walk].max() < 0.05
+    assert (np.diff(np.concatenate([[0], ds.episode_ends])) > 100).any()  # one walked off
+
+
+def test_a_first_stop_out_of_range_is_refused() -> None:
+    with pytest.raises(ValueError, match="first_stop_probability"):
+        CollectConfig(out="x", transitions=10, first_stop_probability=1.5)
+
+
 def test_action_noise_episodes_record_their_noise_level(tiny, tmp_path: Path) -> None:
     from sim.randomization import DynamicsRanges
 
@@ -189,3 +226,15 @@ def test_action_noise_episodes_record_their_noise_level(tiny, tmp_path: Path) ->
     clean = LocomotionDataset(tiny[0])
     n = min(100, len(clean.array("state")))
     assert not np.allclose(clean.array("state")[:n], ds.array("state")[:n])
+
+
+def test_collect_settings_set_stop_lengths_and_first_stops() -> None:
+    from sim.cli import CollectSettings, SettingsError
+
+    cfg = CollectSettings(out="x.zarr", stop_time="1,8", first_stop_probability=0.25)
+    assert cfg.collect_config().stop_time == (1.0, 8.0)
+    assert cfg.collect_config().first_stop_probability == 0.25
+    assert CollectSettings(out="x.zarr").collect_config().stop_time == (1.0, 3.0)
+    for bad in ({"stop_time": "8"}, {"stop_time": "3,1"}, {"first_stop_probability": -0.1}):
+        with pytest.raises((ValueError, SettingsError), match="stop"):
+            CollectSettings(out="x.zarr", **bad)

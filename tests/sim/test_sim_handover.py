@@ -221,3 +221,19 @@ def test_hand_over_takes_over_the_way_each_takeover_names() -> None:
     assert min(gap, 1.0 - gap) < 0.1 < abs(walking.clock.phase - start)
     with pytest.raises(ValueError, match="takeover"):
         hand_over(EXPERTS["trot"](), env.truth(), "brake")
+
+
+def test_an_episode_that_begins_standing_is_never_handed_over(tmp_path) -> None:
+    cfg = dataclasses.replace(
+        _config(tmp_path / "s.zarr", probability=1.0), first_stop_probability=0.5
+    )
+    collect(cfg, show_progress=False, policy_factory=FACTORY)
+    ds = LocomotionDataset(tmp_path / "s.zarr")
+    eid, goals = ds.array("expert_id"), ds.array("goal")
+    kinds = set()
+    for sl in ds.episode_slices():
+        standing = goals[sl][0, 0] == 0.0 and goals[sl][0, 1] == 0.0
+        handed = bool((eid[sl] == HISTORY_ONLY_ID).any())
+        assert not (standing and handed)
+        kinds.add((standing, handed))
+    assert (True, False) in kinds and (False, True) in kinds

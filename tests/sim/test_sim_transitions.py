@@ -46,6 +46,15 @@ def test_schedule_goals_and_boundaries() -> None:
         GoalSchedule("bad", ((0.0, (0.5, 0.0, 0.27)),))
 
 
+def test_the_stands_suite_holds_stands_longer_than_the_data_stops() -> None:
+    stand, stop4, stop8 = SCHEDULES["stands"]
+    assert stand.name == "stand_20" and stand.duration == 20.0
+    assert all(goal[:2] == (0.0, 0.0) for _, goal in stand.segments)
+    # The data's stops last 1-3 s (sim.collect.CollectConfig.stop_time); these last 4 and 8.
+    assert [d for d, g in stop4.segments if g[0] == 0.0] == [4.0, 4.0]
+    assert [d for d, g in stop8.segments if g[0] == 0.0] == [8.0, 8.0]
+
+
 def test_trot_stop_pace_counts_one_switch() -> None:
     s = GoalSchedule(
         "trot_stop_pace",
@@ -89,6 +98,20 @@ def test_eval_cli_runs_transitions_on_another_description(tmp_path) -> None:
     gaits = [s["gaits"] for s in stop_and_go["segments"]]
     assert gaits[1] == {"stand": 1} and gaits[0] == {"trot": 1}
     assert (tmp_path / "plots" / "stop_and_go_0.5_0_contacts.png").is_file()
+
+
+def test_the_pace_expert_stands_through_every_stand_and_walks_on() -> None:
+    """The stands suite end to end with an expert, which holds a stand as long as it is told."""
+    from sim.evaluation.transitions import evaluate_schedules
+
+    results = evaluate_schedules("expert:pace", SCHEDULES["stands"], trials=1, seed=0)
+    assert [r["stability_pct"] for r in results] == [100.0, 100.0, 100.0]
+    for r in results:
+        for seg in r["per_trial"][0]["segments"]:
+            if seg["stop"]:
+                assert seg["gait"] == "stand" and abs(seg["mean_vx"]) < 0.01
+            else:
+                assert seg["gait"] == "pace"
 
 
 def test_a_segment_cut_by_a_fall_is_no_gait_switch() -> None:
