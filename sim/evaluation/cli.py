@@ -318,6 +318,6 @@ def _run_schedules(args: EvalSettings, schedules, served, via: str) -> int:
             env=make_env(args.model),
             heading_gain=args.heading_gain,
         )
-    print(markdown_table(args.policy, results))
+    print(markdown_table(args.policy, results, args.suite))
     _write_json(args, via, results)
     return 0

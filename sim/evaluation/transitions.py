@@ -164,9 +164,9 @@ def _mean(values: list) -> float | None:
     return float(np.mean(vals)) if vals else None
 
 
-def markdown_table(policy: str, results: list[dict]) -> str:
+def markdown_table(policy: str, results: list[dict], suite: str = "transitions") -> str:
     lines = [
-        f"policy `{policy}`, suite `transitions`",
+        f"policy `{policy}`, suite `{suite}`",
         "",
         "| schedule | trials | stability % | segment: goal → E_v % / gaits | trials with a gait "
         "switch between segments | switches inside segments (mean) |",

@@ -102,10 +102,13 @@ def test_eval_cli_runs_transitions_on_another_description(tmp_path) -> None:
 
 def test_the_pace_expert_stands_through_every_stand_and_walks_on() -> None:
     """The stands suite end to end with an expert, which holds a stand as long as it is told."""
-    from sim.evaluation.transitions import evaluate_schedules
+    from sim.evaluation.transitions import evaluate_schedules, markdown_table
 
     results = evaluate_schedules("expert:pace", SCHEDULES["stands"], trials=1, seed=0)
     assert [r["stability_pct"] for r in results] == [100.0, 100.0, 100.0]
+    assert markdown_table("expert:pace", results, "stands").startswith(
+        "policy `expert:pace`, suite `stands`"
+    )
     for r in results:
         for seg in r["per_trial"][0]["segments"]:
             if seg["stop"]:
