@@ -4,11 +4,14 @@
 
 Used by walk_handover_rule.md to give the handover dataset the start dose per sample that the
 1.5 x recipe has on go1_walk_v6n (the handed-over episodes have no start windows from the stand).
+The walking-start share counts only start windows whose target tick has a moving goal: on data
+whose episodes may begin standing (walk_stands_rule.md) the first windows of such an episode are
+start windows of a stand, not of a walk.
 """
 
 import argparse
 
-from protocol.spaces import DEFAULT_HORIZON
+from protocol.spaces import DEFAULT_HORIZON, is_stop_goal
 from trainer.config import TrainConfig
 from trainer.dataset import WindowSampler, load_zarr, split_episodes, ticks_since_restart
 
@@ -35,10 +38,11 @@ def main() -> None:
     rows = sampler._start + sampler._t
     early = ticks_since_restart(data.goals, data.episode_starts)[rows] <= args.start_ticks
     pace = data.expert_ids[rows] == list(data.meta.expert_names).index("pace")
+    walking = early & ~is_stop_goal(data.goals[rows])
     print(
         f"{args.data}: {data.num_episodes} episodes, {len(sampler)} samples per epoch, "
         f"start share {early.mean():.4f}, pace share of start samples "
-        f"{(early & pace).sum() / early.sum():.4f}"
+        f"{(early & pace).sum() / early.sum():.4f}, walking-start share {walking.mean():.4f}"
     )
 
 
