@@ -1,6 +1,6 @@
 """Does a trial's dynamics draw pick its gait? Trot-led against pace-led forward trials, per parameter.
 
-    .venv/bin/python -m scripts.gait_vs_dynamics results/eval/go1_walk*.json \
+    .venv/bin/python -m scripts.gait_vs_dynamics results/eval/go1_walk_v6n_12m/go1_walk*.json \
         results/eval/held_out_seeds/go1_walk_seed*.json results/eval/startup_falls/go1_walk_forward_0.7_seed*.json
 
 Reads the per-trial dynamics that `diffuseloco eval` JSONs record (files written before they did

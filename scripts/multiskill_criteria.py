@@ -1,7 +1,7 @@
 """Which cells of `diffuseloco eval` JSON files miss issue 17's targets (items 3, 4 and 8).
 
     .venv/bin/python -m scripts.multiskill_criteria results/eval/history/multiskill_h16_16m_s0_ddp_seed*.json
-    .venv/bin/python -m scripts.multiskill_criteria --walk results/eval/go1_walk*.json
+    .venv/bin/python -m scripts.multiskill_criteria --walk results/eval/go1_walk_v6n_12m/go1_walk*.json
 
 A cell (one goal of one file, 10 trials) on the Go1 description misses the four-skill targets
 (item 3) when a trial fell, its E_v is above 20 %, a trial spent under 90 % of its time in one gait,

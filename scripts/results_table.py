@@ -1,6 +1,6 @@
 """Markdown table of `diffuseloco eval` JSON files side by side (the README's tables).
 
-    .venv/bin/python scripts/results_table.py results/eval/expert_trot.json results/eval/go1_walk.json
+    .venv/bin/python scripts/results_table.py results/eval/expert_trot.json results/eval/go1_walk_v6n_12m/go1_walk.json
 
 Each cell is stability % / mean E_v % over the trials of one goal; a last row gives the dominant
 gait per trial, so one sees whether a policy commits to one gait per trial and which ones it uses.

@@ -20,9 +20,9 @@ from sim.randomization import Dynamics
 ROOT = Path(__file__).resolve().parents[3]
 RUNS = {
     "go1_walk": (
-        "results/eval/go1_walk.json",
-        "results/eval/go1_walk_seed1.json",
-        "results/eval/go1_walk_seed2.json",
+        "results/eval/go1_walk_v6n_12m/go1_walk.json",
+        "results/eval/go1_walk_v6n_12m/go1_walk_seed1.json",
+        "results/eval/go1_walk_v6n_12m/go1_walk_seed2.json",
     ),
     "go1_walk_h16_6m": (  # the 6 M h = 16 walking default of the last release
         "results/eval/go1_walk_h16_6m/go1_walk.json",
