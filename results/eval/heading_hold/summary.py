@@ -20,9 +20,18 @@ H16_6M = "results/eval/go1_walk_h16_6m"  # the 6 M h = 16 walking default of the
 MS_16M = "results/eval/go1_multiskill_h16_16m"  # the 16 M four-gait file shipped before
 # (checkpoint, case) -> the committed run without the hold, and the one with it (run.sh).
 RUNS = {
-    ("go1_walk", "seed0"): ("results/eval/go1_walk_v6n_12m/go1_walk.json", f"{HERE}/go1_walk_seed0.json"),
-    ("go1_walk", "seed1"): ("results/eval/go1_walk_v6n_12m/go1_walk_seed1.json", f"{HERE}/go1_walk_seed1.json"),
-    ("go1_walk", "seed2"): ("results/eval/go1_walk_v6n_12m/go1_walk_seed2.json", f"{HERE}/go1_walk_seed2.json"),
+    ("go1_walk", "seed0"): (
+        "results/eval/go1_walk_v6n_12m/go1_walk.json",
+        f"{HERE}/go1_walk_seed0.json",
+    ),
+    ("go1_walk", "seed1"): (
+        "results/eval/go1_walk_v6n_12m/go1_walk_seed1.json",
+        f"{HERE}/go1_walk_seed1.json",
+    ),
+    ("go1_walk", "seed2"): (
+        "results/eval/go1_walk_v6n_12m/go1_walk_seed2.json",
+        f"{HERE}/go1_walk_seed2.json",
+    ),
     ("go1_walk", "variant_seed0"): (
         "results/eval/go1_walk_v6n_12m/go1_walk_variant10.json",
         f"{HERE}/go1_walk_variant_seed0.json",
