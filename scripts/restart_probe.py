@@ -28,6 +28,7 @@ from sim.evaluation.policies import resolve_policy
 from sim.evaluation.rollout import rollout
 from sim.evaluation.suites import (
     DEFAULT_HEIGHT,
+    STOP_GOAL,
     GoalSchedule,
     schedule_trial_dynamics,
     schedule_trial_seed,
@@ -39,8 +40,8 @@ SETTLE = 1.5  # s into a walk before its gait is read (the transitions suite's s
 
 
 def restart_schedule(stop: float, vx: float, after: float) -> GoalSchedule:
-    walk, rest = (vx, 0.0, DEFAULT_HEIGHT), (0.0, 0.0, DEFAULT_HEIGHT)
-    return GoalSchedule(f"restart_stop{stop:g}", ((WALK, walk), (stop, rest), (after, walk)))
+    walk = (vx, 0.0, DEFAULT_HEIGHT)
+    return GoalSchedule(f"restart_stop{stop:g}", ((WALK, walk), (stop, STOP_GOAL), (after, walk)))
 
 
 def restart_row(

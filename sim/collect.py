@@ -216,9 +216,10 @@ def run_episode(
     expert.reset(env.truth())
     n_ticks = min(max_ticks, round(rng.uniform(*cfg.episode_time) / CONTROL_DT))
     rec = {key: [] for key in DATA_KEYS}
+    stop_goal = np.array([0.0, 0.0, go1.DEFAULT_GOAL["height"]])
     stopped = bool(cfg.first_stop_probability) and rng.random() < cfg.first_stop_probability
     if stopped:  # stand from the start; the next segment walks (a stop never follows a stop)
-        goal = np.array([0.0, 0.0, go1.DEFAULT_GOAL["height"]])
+        goal = stop_goal.copy()
         next_goal = round(rng.uniform(*cfg.stop_time) / CONTROL_DT)
     else:
         goal = _sample_goal(rng, cfg, expert.goal_range)
@@ -241,7 +242,7 @@ def run_episode(
                 expert.reset(env.truth())
             stopped = not stopped and rng.random() < cfg.stop_probability
             if stopped:
-                goal = np.array([0.0, 0.0, go1.DEFAULT_GOAL["height"]])
+                goal = stop_goal.copy()
                 next_goal += round(rng.uniform(*cfg.stop_time) / CONTROL_DT)
             else:
                 goal = _sample_goal(rng, cfg, expert.goal_range)
