@@ -8,7 +8,9 @@
 # four-gait start census. Each eval is skipped when its JSON exists or when another copy of this
 # script holds its OUT.lock folder (an interrupted copy leaves one: delete it), so a copy started
 # with SKIP_TRAIN=1 shares the evaluations of a finished run on the second core.
-#   [SKIP_TRAIN=1] bash results/eval/history/multiskill_instride.sh SEED START [PACE]
+# Question 13 (multiskill_stands_rule.md) runs it on other data: DATA=go1_skills_stands NAME=stands.
+#   [SKIP_TRAIN=1] [DATA=go1_skills_instride] [NAME=instride] \
+#     bash results/eval/history/multiskill_instride.sh SEED START [PACE]
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 export OMP_NUM_THREADS=1
@@ -17,11 +19,12 @@ dl=.venv/bin/diffuseloco
 seed=${1:?training seed}
 start=${2:?start copies}
 pace=${3:+--start-expert-repeats pace=$3}
-run=runs/multiskill_instride_s$seed
-tag=multiskill_h16_12m_instride_s$seed
+name=${NAME:-instride}
+run=runs/multiskill_${name}_s$seed
+tag=multiskill_h16_12m_${name}_s$seed
 onnx=$run/$tag.onnx
 if [[ ${SKIP_TRAIN:-0} != 1 ]]; then
-  $dl train --data data/go1_skills_instride.zarr --out $run --samples 12000000 --config small \
+  $dl train --data data/${DATA:-go1_skills_instride}.zarr --out $run --samples 12000000 --config small \
       --history 16 --lr 1e-3 --prediction sample --dropout 0 --start-ticks 3 --start-repeats $start \
       $pace --batch-size 256 --num-threads 1 --seed $seed --no-progress
   [ -f $onnx ] || $dl export $run --out $onnx
