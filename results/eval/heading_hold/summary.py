@@ -4,8 +4,9 @@
 
 One row per checkpoint and case: stable trials, the worst goal's E_v, and the two turns' E_v,
 without the hold (the files the README's tables cite) and with it (`run.sh` in this folder; the
-h = 8 walking default's runs in go1_walk_h8/, the 6 M h = 16 file's in go1_walk_h16_6m/, the 16 M
-four-gait file's in go1_multiskill_h16_16m/).
+h = 8 walking default's runs in go1_walk_h8/, the 6 M h = 16 file's in go1_walk_h16_6m/, the 12 M
+walk shipped until 2026-12-24 in go1_walk_v6n_12m/, the 16 M four-gait file's in
+go1_multiskill_h16_16m/).
 """
 
 from __future__ import annotations
@@ -17,28 +18,40 @@ ROOT = Path(__file__).resolve().parents[3]
 HERE = Path(__file__).resolve().parent
 H8 = "results/eval/go1_walk_h8_v6n_s1"  # the h = 8 walking default, two releases back
 H16_6M = "results/eval/go1_walk_h16_6m"  # the 6 M h = 16 walking default of the last release
+V6N_12M = "results/eval/go1_walk_v6n_12m"  # the 12 M walk shipped until 2026-12-24
 MS_16M = "results/eval/go1_multiskill_h16_16m"  # the 16 M four-gait file shipped before
 # (checkpoint, case) -> the committed run without the hold, and the one with it (run.sh).
 RUNS = {
-    ("go1_walk", "seed0"): (
-        "results/eval/go1_walk_v6n_12m/go1_walk.json",
-        f"{HERE}/go1_walk_seed0.json",
-    ),
-    ("go1_walk", "seed1"): (
-        "results/eval/go1_walk_v6n_12m/go1_walk_seed1.json",
-        f"{HERE}/go1_walk_seed1.json",
-    ),
-    ("go1_walk", "seed2"): (
-        "results/eval/go1_walk_v6n_12m/go1_walk_seed2.json",
-        f"{HERE}/go1_walk_seed2.json",
-    ),
+    ("go1_walk", "seed0"): ("results/eval/go1_walk.json", f"{HERE}/go1_walk_seed0.json"),
+    ("go1_walk", "seed1"): ("results/eval/go1_walk_seed1.json", f"{HERE}/go1_walk_seed1.json"),
+    ("go1_walk", "seed2"): ("results/eval/go1_walk_seed2.json", f"{HERE}/go1_walk_seed2.json"),
     ("go1_walk", "variant_seed0"): (
-        "results/eval/go1_walk_v6n_12m/go1_walk_variant10.json",
+        "results/eval/go1_walk_variant10.json",
         f"{HERE}/go1_walk_variant_seed0.json",
     ),
     ("go1_walk", "variant_seed1"): (
-        "results/eval/go1_walk_v6n_12m/go1_walk_variant10_seed1.json",
+        "results/eval/go1_walk_variant10_seed1.json",
         f"{HERE}/go1_walk_variant_seed1.json",
+    ),
+    ("go1_walk_v6n_12m", "seed0"): (
+        f"{V6N_12M}/go1_walk.json",
+        f"{HERE}/go1_walk_v6n_12m/go1_walk_seed0.json",
+    ),
+    ("go1_walk_v6n_12m", "seed1"): (
+        f"{V6N_12M}/go1_walk_seed1.json",
+        f"{HERE}/go1_walk_v6n_12m/go1_walk_seed1.json",
+    ),
+    ("go1_walk_v6n_12m", "seed2"): (
+        f"{V6N_12M}/go1_walk_seed2.json",
+        f"{HERE}/go1_walk_v6n_12m/go1_walk_seed2.json",
+    ),
+    ("go1_walk_v6n_12m", "variant_seed0"): (
+        f"{V6N_12M}/go1_walk_variant10.json",
+        f"{HERE}/go1_walk_v6n_12m/go1_walk_variant_seed0.json",
+    ),
+    ("go1_walk_v6n_12m", "variant_seed1"): (
+        f"{V6N_12M}/go1_walk_variant10_seed1.json",
+        f"{HERE}/go1_walk_v6n_12m/go1_walk_variant_seed1.json",
     ),
     ("go1_walk_h16_6m", "seed0"): (
         f"{H16_6M}/go1_walk.json",
