@@ -17,11 +17,14 @@ from protocol.version import PROTOCOL_VERSION
 
 
 class RobotMode(StrEnum):
-    """What the robot is executing: a fresh plan, a later action of an older plan, or a damped stand."""
+    """What the robot is executing: a fresh plan, a later action of an older plan, a damped stand
+    because no plan covers the tick (SAFE), or the stand it holds itself under a lasting stop goal
+    (STAND, the optional stand hold: sim.stand_hold)."""
 
     POLICY = "policy"
     PLAN_BUFFER = "plan_buffer"
     SAFE = "safe"
+    STAND = "stand"
 
 
 @dataclass(eq=False)

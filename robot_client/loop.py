@@ -18,6 +18,7 @@ At each tick t of an episode:
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -34,7 +35,7 @@ from protocol.spaces import NUM_JOINTS
 from robot_client.clock import Clock, LockstepClock, RealTimeClock
 from robot_client.config import RobotClientConfig
 from robot_client.gait_monitor import GaitMonitor
-from robot_client.modes import Decision, ModeMachine, joint_limits
+from robot_client.modes import Decision, ModeMachine
 from robot_client.plan_buffer import Plan, PlanBuffer, Verdict
 from robot_client.records import RunSummary, TickRecord
 from robot_client.transport import Received, ZenohTransport
@@ -76,6 +77,7 @@ class RobotClient:
         from sim.env import EnvConfig, Go1Env
         from sim.heading_hold import HeadingHold, HeadingHoldConfig
         from sim.history import ProprioHistory
+        from sim.stand_hold import StandHold, StandHoldConfig, joint_limits
 
         self.config = config
         self.keys = KeySpace(config.prefix)
@@ -103,6 +105,14 @@ class RobotClient:
         self.request_history = config.history  # h sent: the setting until the server names one
         self.gait = GaitMonitor()
         self.heading = HeadingHold(HeadingHoldConfig(gain=config.heading_gain), config.control_dt)
+        self.stand = StandHold(
+            StandHoldConfig(after=config.stand_after),
+            self.stand_action,
+            float(self.env.kp),
+            low,
+            high,
+            config.control_dt,
+        )
         self.buffer = PlanBuffer()
         self.episode = -1
         self.seq = 0
@@ -167,7 +177,7 @@ class RobotClient:
             self._end_episode_distance()
             summary.wall_s = time.monotonic() - started
             summary.overruns = self.clock.overruns
-            summary.mode_changes = dict(self.modes.mode_changes)
+            summary.mode_changes = self._mode_changes()
             if self._video is not None:
                 self._video.close()
                 self._video = None
@@ -202,6 +212,7 @@ class RobotClient:
         if decision.mode is RobotMode.SAFE:
             self.heading.reset()  # a robot standing in SAFE owes no heading when plans resume
         miss = t > 0 and decision.mode is not RobotMode.POLICY
+        decision = self._stand_hold(decision, goal)
         self.deadline_misses += miss
         summary.deadline_misses += miss
         summary.ticks += 1
@@ -252,6 +263,7 @@ class RobotClient:
         self.modes.reset(self._obs.state[_Q])
         self.gait.reset()
         self.heading.reset()
+        self.stand.reset()
         self._episode_start_xy = self._base_xy()
         if self._summary is not None:
             self._summary.episodes += 1
@@ -264,6 +276,24 @@ class RobotClient:
     def _base_xy(self) -> np.ndarray:
         truth = getattr(self.env, "truth", None)
         return np.asarray(truth().base_pos[:2], dtype=np.float64) if truth else np.zeros(2)
+
+    def _mode_changes(self) -> dict[str, int]:
+        """Entries into each mode: the mode machine's, and the stand hold's when it is on."""
+        changes = dict(self.modes.mode_changes)
+        if self.stand.enabled:
+            changes[RobotMode.STAND.value] = self.stand.holds
+        return changes
+
+    def _stand_hold(self, decision: Decision, goal: np.ndarray) -> Decision:
+        """The stand hold's say over this tick's action (sim.stand_hold): SAFE keeps the stand
+        while no plan comes; otherwise a lasting stop goal makes the robot hold its stand pose."""
+        if decision.mode is RobotMode.SAFE or not self.stand.enabled:
+            self.stand.reset()
+            return decision
+        action, held = self.stand.act(goal, self._obs.state, decision.action)
+        if held:
+            return Decision(RobotMode.STAND, action, -1, -1, -1, 0.0, None)
+        return dataclasses.replace(decision, action=action)  # blended back in after a hold
 
     def _goal(self) -> np.ndarray:
         goal = self.transport.goals.get()
@@ -388,7 +418,7 @@ class RobotClient:
                 mode=mode.value,
                 latency_ms=float(self.latency_ms),
                 deadline_misses=self.deadline_misses,
-                mode_changes=dict(self.modes.mode_changes),
+                mode_changes=self._mode_changes(),
                 checkpoint_id=self.checkpoint_id,
                 fallen=bool(obs.fallen),
                 base_pos=np.asarray(obs.base_pos, dtype=np.float32),

@@ -17,10 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from protocol import go1
 from protocol.messages import RobotMode
-from protocol.spaces import NUM_JOINTS
 from robot_client.plan_buffer import Lookup
+from sim.stand_hold import reentry_weight, stand_targets
 
 
 @dataclass(frozen=True)
@@ -71,7 +70,10 @@ class ModeMachine:
         self.kp = float(kp)
         self.joint_low = np.asarray(joint_low, dtype=np.float64)
         self.joint_high = np.asarray(joint_high, dtype=np.float64)
-        self.mode_changes: dict[str, int] = {m.value: 0 for m in RobotMode}
+        # The modes this machine picks; STAND is the stand hold's (robot_client.loop counts it).
+        self.mode_changes: dict[str, int] = {
+            m.value: 0 for m in (RobotMode.POLICY, RobotMode.PLAN_BUFFER, RobotMode.SAFE)
+        }
         self.mode = RobotMode.SAFE
         self._startup = True
         self._safe_ticks = 0
@@ -135,28 +137,24 @@ class ModeMachine:
     def _safe_action(self, joint_vel: np.ndarray) -> np.ndarray:
         self._reentry_from = None
         self._safe_ticks += 1
-        beta = min(1.0, self._safe_ticks / self.config.stand_blend_ticks)
-        pose = self._entry_pose + beta * (self.stand_pose - self._entry_pose)
-        # Extra damping as a target offset: kp·(a − q) − kd·q̇ with a = pose − (c/kp)·q̇ adds −c·q̇.
-        damped = pose - (self.config.extra_damping / self.kp) * np.asarray(
-            joint_vel, dtype=np.float64
+        return stand_targets(
+            self._entry_pose,
+            self.stand_pose,
+            self._safe_ticks,
+            self.config.stand_blend_ticks,
+            joint_vel,
+            self.config.extra_damping,
+            self.kp,
+            self.joint_low,
+            self.joint_high,
         )
-        return np.clip(damped, self.joint_low, self.joint_high)
 
     def _blended(self, plan_action: np.ndarray) -> tuple[np.ndarray, float]:
         if self._reentry_from is None:
             return plan_action.copy(), 1.0
         self._reentry_step += 1
-        alpha = self._reentry_step / (self.config.reentry_ticks + 1)
+        alpha = reentry_weight(self._reentry_step, self.config.reentry_ticks)
         action = alpha * plan_action + (1.0 - alpha) * self._reentry_from
         if self._reentry_step >= self.config.reentry_ticks:
             self._reentry_from = None
         return action, alpha
-
-
-def joint_limits() -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) joint ranges (12,) from the robot's facts (protocol.go1)."""
-    ranges = np.asarray(go1.JOINT_RANGES, dtype=np.float64)  # (12, 2)
-    if ranges.shape != (NUM_JOINTS, 2):
-        raise ValueError(f"joint ranges must be ({NUM_JOINTS}, 2). Got {ranges.shape}.")
-    return ranges[:, 0], ranges[:, 1]

@@ -25,7 +25,7 @@ from diffuseloco_cli.wiring import register_components
 from sim.evaluation.cli import make_env
 from sim.evaluation.metrics import classify_gait
 from sim.evaluation.policies import resolve_policy
-from sim.evaluation.rollout import rollout
+from sim.evaluation.rollout import rollout, stand_hold_for
 from sim.evaluation.suites import (
     DEFAULT_HEIGHT,
     STOP_GOAL,
@@ -91,12 +91,19 @@ def main() -> None:
     parser.add_argument("--after", type=float, default=4.0, help="s of walking after the restart")
     parser.add_argument("--trials", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--stand-after",
+        type=float,
+        default=None,
+        help="s of stop goal after which the robot holds its stand (sim.stand_hold); unset: off",
+    )
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     stops = [float(s) for s in args.stops.split(",")]
     register_components()  # the `checkpoint:` policy kind, as the CLI registers it
     env = make_env("")
     policy = resolve_policy(args.policy)
+    stand = stand_hold_for(policy, args.stand_after, env)
     rows: dict[str, list[dict]] = {f"{s:g}": [] for s in stops}
     for k in range(args.trials):
         for stop in stops:
@@ -105,7 +112,7 @@ def main() -> None:
                 schedule_trial_dynamics(args.seed, 0, k),
                 schedule_trial_seed(args.seed, 0, k),
             )
-            trial = rollout(env, policy, schedule, dyn, seed=env_seed)
+            trial = rollout(env, policy, schedule, dyn, seed=env_seed, stand_hold=stand)
             row = restart_row(trial.time, trial.vx, trial.contacts, trial.fallen, stop)
             rows[f"{stop:g}"].append(row)
             print(f"trial {k:2d} stop {stop:g} s: {json.dumps(row)}", flush=True)

@@ -4,7 +4,7 @@
 
 Counts every `diffuseloco eval` JSON under results/ whose `checkpoint_id` is the file's (the id the
 server reports), so a README's "N of N trials stable" is a count, not a sum kept by hand. A run
-repeated under another file name (the same suite, goals, seed, description, hold, transport and
+repeated under another file name (the same suite, goals, seed, description, holds, transport and
 drawn dynamics: in process, the same trials) is counted once. Files older than `checkpoint_id`
 are not counted.
 """
@@ -47,6 +47,7 @@ def tally(checkpoint_id: str, root: Path) -> tuple[Counter[str], Counter[str]]:
             run.get("seed"),
             run.get("model"),
             run.get("heading_gain"),
+            run.get("stand_after"),
             # Each trial's drawn dynamics tell apart runs on one seed (a --push run draws kicks, a
             # --friction run its friction), also in files older than the "dynamics" record.
             json.dumps(

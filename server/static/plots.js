@@ -5,7 +5,7 @@
 "use strict";
 
 const WINDOW_S = 20;
-const MODE_COLOURS = { policy: "#43a047", plan_buffer: "#fb8c00", safe: "#e53935" };
+const MODE_COLOURS = { policy: "#43a047", plan_buffer: "#fb8c00", safe: "#e53935", stand: "#1e88e5" };
 const FEET = ["FR", "FL", "RR", "RL"];
 const PLOT = { left: 58, right: 12, top: 8, gap: 14, axis: 22 };
 const PANELS = [ // name, height px

@@ -53,19 +53,22 @@ def evaluate(
     model: str = "",
     rerun: str = "",
     heading_gain: float = 0.0,
+    stand_after: float | None = None,
 ) -> list[dict]:
     """Run `trials` trials per goal; returns one result dict per goal (see the JSON layout).
     `model`: another Go1 MJCF (same joint, actuator, site and geom names) to evaluate on.
     `rerun`: log every trial (entity `{goal name}/trial_{k}`) to this .rrd file or viewer.
-    `heading_gain`: the robot's heading hold (sim.heading_hold) at this gain; 0 leaves it off."""
+    `heading_gain`: the robot's heading hold (sim.heading_hold) at this gain; 0 leaves it off.
+    `stand_after`: the robot's stand hold (sim.stand_hold) after this many s of stop goal."""
     from sim.evaluation import metrics
     from sim.evaluation.policies import resolve_policy
-    from sim.evaluation.rollout import heading_hold_for, rollout
+    from sim.evaluation.rollout import heading_hold_for, rollout, stand_hold_for
     from sim.evaluation.suites import trial_dynamics, trial_seed
 
     env = make_env(model)
     policy = resolve_policy(policy_spec) if isinstance(policy_spec, str) else policy_spec
     hold = heading_hold_for(policy, heading_gain, env.config.control_dt)
+    stand = stand_hold_for(policy, stand_after, env)
     rerun_log = None
     if rerun:
         from sim.rerun_log import RerunLog
@@ -98,6 +101,7 @@ def evaluate(
                 max_time=duration,
                 on_step=_all_of(hooks),
                 heading_hold=hold,
+                stand_hold=stand,
             )
             if recorder is not None:
                 logger.info("video written to %s", recorder.save(video))
@@ -255,6 +259,7 @@ def run_eval(args: EvalSettings) -> int:
                 model=args.model,
                 rerun=args.rerun,
                 heading_gain=args.heading_gain,
+                stand_after=args.stand_after,
             )
             served_info = _served_info(policy) if via == "zenoh" else None
     except VideoUnavailable as exc:
@@ -291,6 +296,7 @@ def _write_json(
         "seed": args.seed,
         "model": args.model or None,
         "heading_gain": args.heading_gain,
+        "stand_after": args.stand_after,
         # The conditions that change the trials' dynamics draw (sim.evaluation.suites.trial_dynamics).
         "dynamics": {
             "nominal": args.nominal,
@@ -317,6 +323,7 @@ def _run_schedules(args: EvalSettings, schedules, served, via: str) -> int:
             plots=args.plots,
             env=make_env(args.model),
             heading_gain=args.heading_gain,
+            stand_after=args.stand_after,
         )
     print(markdown_table(args.policy, results, args.suite))
     _write_json(args, via, results)

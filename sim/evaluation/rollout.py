@@ -13,12 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.env import Go1Env, Observation
+from sim.env import STAND_ACTION, Go1Env, Observation
 from sim.evaluation.policies import Policy, is_expert
 from sim.evaluation.suites import GoalSchedule
 from sim.heading_hold import HeadingHold, HeadingHoldConfig
 from sim.randomization import Dynamics
 from sim.receding_horizon import RecedingHorizon
+from sim.stand_hold import StandHold, StandHoldConfig, joint_limits
 
 
 @dataclass
@@ -58,6 +59,22 @@ def heading_hold_for(policy: Policy, gain: float, control_dt: float) -> HeadingH
     )
 
 
+def stand_hold_for(policy: Policy, after: float | None, env: Go1Env) -> StandHold | None:
+    """The robot's stand hold after `after` s of stop goal for `policy` (None when `after` is None
+    or the policy is an expert: experts stand on their own), as `robot_client` builds it."""
+    if after is None or is_expert(policy):
+        return None
+    low, high = joint_limits()
+    return StandHold(
+        StandHoldConfig(after=after),
+        STAND_ACTION,
+        env.config.kp,
+        low,
+        high,
+        env.config.control_dt,
+    )
+
+
 def rollout(
     env: Go1Env,
     policy: Policy,
@@ -68,11 +85,14 @@ def rollout(
     max_distance: float = 4.0,
     on_step: Callable[[Go1Env, Observation], None] | None = None,
     heading_hold: HeadingHold | None = None,
+    stand_hold: StandHold | None = None,
 ) -> Trial:
     """One trial: until `max_distance` m of travel, `max_time` s, or a fall. A `GoalSchedule`
     runs its whole duration (no distance limit) with the goal of each tick's time.
     `heading_hold`: the robot's outer yaw loop between the goal and a sequence policy (the trial
-    records and scores the goal as set); experts steer on their own heading."""
+    records and scores the goal as set); experts steer on their own heading.
+    `stand_hold`: the robot holds its stand itself under a lasting stop goal (sim.stand_hold); the
+    policy is still asked every tick, so its history and plans run on as on the robot."""
     schedule = goal if isinstance(goal, GoalSchedule) else None
     if schedule is not None:
         max_time, max_distance = schedule.duration, float("inf")
@@ -86,6 +106,8 @@ def rollout(
         policy.reset(seed)
         if heading_hold is not None:
             heading_hold.reset()
+        if stand_hold is not None:
+            stand_hold.reset()
         driver = RecedingHorizon(policy)
     prev_action: np.ndarray | None = None
     rec: dict[str, list] = {
@@ -102,6 +124,8 @@ def rollout(
         else:
             asked = goal if heading_hold is None else heading_hold.policy_goal(obs.state, goal)
             action = driver.act(obs.state, prev_action, asked)
+            if stand_hold is not None:
+                action, _ = stand_hold.act(goal, obs.state, action)
         obs = env.step(action)
         prev_action = action
         xy = env.data.qpos[:2].copy()

@@ -89,17 +89,20 @@ def evaluate_schedules(
     plots: str = "",
     env=None,
     heading_gain: float = 0.0,
+    stand_after: float | None = None,
 ) -> list[dict]:
     """Run `trials` randomized trials of each schedule; one result dict per schedule.
-    `heading_gain`: the robot's heading hold (sim.heading_hold) at this gain; 0 leaves it off."""
+    `heading_gain`: the robot's heading hold (sim.heading_hold) at this gain; 0 leaves it off.
+    `stand_after`: the robot's stand hold (sim.stand_hold) after this many s of stop goal."""
     from sim.env import EnvConfig, Go1Env
     from sim.evaluation.policies import resolve_policy
-    from sim.evaluation.rollout import heading_hold_for, rollout
+    from sim.evaluation.rollout import heading_hold_for, rollout, stand_hold_for
     from sim.evaluation.suites import schedule_trial_dynamics, schedule_trial_seed
 
     env = env or Go1Env(EnvConfig())
     policy = resolve_policy(policy) if isinstance(policy, str) else policy
     hold = heading_hold_for(policy, heading_gain, env.config.control_dt)
+    stand = stand_hold_for(policy, stand_after, env)
     results = []
     for si, schedule in enumerate(schedules):
         per_trial = []
@@ -112,6 +115,7 @@ def evaluate_schedules(
                 dyn,
                 seed=schedule_trial_seed(seed, si, k),
                 heading_hold=hold,
+                stand_hold=stand,
             )
             segments = segment_metrics(trial, schedule)
             per_trial.append(

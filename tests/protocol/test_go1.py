@@ -24,8 +24,8 @@ def test_goal_tables_are_keyed_by_goal_fields_in_order() -> None:
 
 def test_simulator_and_robot_read_the_one_home() -> None:
     from robot_client.config import DEFAULT_GOAL
-    from robot_client.modes import joint_limits
     from sim import constants as consts
+    from sim.stand_hold import joint_limits
 
     for name in ("HOME_POSE", "HOME_TRUNK_HEIGHT", "JOINT_RANGES", "TORQUE_LIMITS", "KP_NOMINAL"):
         assert getattr(consts, name) is getattr(go1, name), name

@@ -212,3 +212,43 @@ def test_client_mode_waits_for_its_router_and_survives_a_router_restart(zenoh_en
     modes = [r.mode for r in result["s"].records]
     assert RobotMode.SAFE.value in modes[60:140]
     assert_back_on_the_policy(modes)
+
+
+def test_the_stand_hold_takes_a_lasting_stop_and_hands_back_to_the_policy(
+    scripted_policy, zenoh_connector
+) -> None:
+    """Stop goal from the start, `stand_after` 0.2 s: the robot follows the plans for 0.2 s, then
+    holds its stand (mode STAND) while it keeps asking; a goal sent at request tick 70 hands the
+    robot back to the plans one tick after it arrives, blended in as after SAFE."""
+    sent = threading.Event()
+
+    def script(req) -> str:
+        if req.tick == 70 and not sent.is_set():
+            sent.set()
+            policy.session.put(KEYS.goal("go1"), encode(Goal("go1", 0.3, 0.0, 0.27, seq=1)))
+        return "reply"
+
+    policy = scripted_policy(script=script)
+    config = robot_config(zenoh_connector, lockstep=True, stand_after=0.2)
+    with RobotClient(config) as client:
+        summary = client.run(ticks=130)
+    records = summary.records
+    modes = [r.mode for r in records]
+    first = modes.index(RobotMode.STAND.value)
+    moving = next(i for i, r in enumerate(records) if r.goal[0] > 0.0)
+    assert 9 <= first <= 11 and set(modes[1:first]) == {RobotMode.POLICY.value}, modes
+    assert set(modes[first : moving + 1]) == {RobotMode.STAND.value}, modes
+    assert modes[moving + 1] != RobotMode.STAND.value
+    assert_back_on_the_policy(modes)
+    stand = np.asarray(client.stand_action)
+    assert moving - first > 40
+    for r in records[first + 30 : moving]:  # settled on the stand pose, no plan behind it
+        assert r.plan_seq == -1 and r.plan_action is None
+        np.testing.assert_allclose(r.action, stand, atol=0.02)
+    back = records[moving + 1]
+    assert back.plan_action is not None and not np.allclose(back.action, back.plan_action)
+    settled = records[moving + 7]
+    np.testing.assert_allclose(settled.action, settled.plan_action, rtol=1e-6)
+    asked = {r.tick for r in policy.requests}
+    assert set(range(1, 130)) <= asked  # the robot kept asking while it held the stand
+    assert summary.mode_changes[RobotMode.STAND.value] == 1

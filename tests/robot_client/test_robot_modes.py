@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from protocol.messages import RobotMode
-from robot_client.modes import ModeMachine, SafetyConfig, joint_limits
+from robot_client.modes import ModeMachine, SafetyConfig
 from robot_client.plan_buffer import Plan, PlanBuffer
 from sim.env import STAND_ACTION
+from sim.stand_hold import joint_limits
 
 STAND = np.asarray(STAND_ACTION, dtype=np.float64)
 ZERO = np.zeros(12)

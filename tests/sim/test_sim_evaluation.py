@@ -8,7 +8,7 @@ import pytest
 from sim.env import STAND_ACTION, Go1Env
 from sim.evaluation.cli import evaluate, markdown_table
 from sim.evaluation.policies import register_policy_resolver, resolve_policy
-from sim.evaluation.rollout import heading_hold_for, rollout
+from sim.evaluation.rollout import heading_hold_for, rollout, stand_hold_for
 from sim.evaluation.suites import (
     SUITES,
     schedule_trial_dynamics,
@@ -177,3 +177,49 @@ def test_every_trial_of_every_suite_runs_its_own_env_seed() -> None:
                 seen.update(schedule_trial_seed(seed, si, k) for k in range(trials))
     per_seed = max(len(v) for v in SUITES.values()) + max(len(v) for v in SCHEDULES.values())
     assert len(seen) == 3 * per_seed * trials
+
+
+class CrouchingPolicy:
+    """Asks for a deep crouch whenever it is asked: a policy that cannot stand. Counts its calls."""
+
+    history = 4
+    horizon = 3
+    crouch = STAND_ACTION + np.tile([0.0, 0.35, -0.5], 4)
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def reset(self, seed: int | None = None) -> None:
+        self.calls = 0
+
+    def __call__(self, states, prev_actions, goals):
+        self.calls += 1
+        return np.tile(self.crouch, (self.horizon, 1))
+
+
+def test_the_stand_hold_keeps_the_stand_a_policy_would_leave() -> None:
+    """In the simulator, 2 s of stop goal: without the hold the robot crouches as the policy asks;
+    with the hold after 0.5 s it is back on the stand pose, and the policy is still asked every
+    tick (its history runs on as on the robot)."""
+    env = Go1Env()
+    policy = CrouchingPolicy()
+    final: dict[str, np.ndarray] = {}
+
+    def last_pose(env, obs) -> None:
+        final["q"] = obs.joint_pos
+
+    stop = np.array([0.0, 0.0, 0.27])
+    settled = env.reset(seed=0, dynamics=Dynamics()).joint_pos  # standing on STAND_ACTION
+    for after in (None, 0.5):
+        stand = stand_hold_for(policy, after, env)
+        trial = rollout(
+            env, policy, stop, Dynamics(), seed=0, max_time=2.0, on_step=last_pose, stand_hold=stand
+        )
+        assert not trial.fell and len(trial.time) == 100
+        assert policy.calls == 101  # the bootstrap at tick 0, then one request per tick
+        off_stand = float(np.max(np.abs(final["q"] - settled)))
+        if after is None:
+            assert stand is None and off_stand > 0.3
+        else:
+            assert stand.holds == 1 and off_stand < 0.02
+    assert stand_hold_for(resolve_policy("expert:trot"), 0.5, env) is None  # experts stand alone

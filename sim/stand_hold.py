@@ -1,0 +1,173 @@
+"""Stand hold: the robot holds its stand pose itself once a stop goal has lasted a while.
+
+The stop goal is the robot's goal from the moment it starts until someone sets one, and after every
+stop. The data's stops last 1-3 s including the braking and never come first, and the shipped DDPMs
+do not all hold a stand for longer (README, "Standing still"): a policy that keeps sampling plans
+for a robot that should stand still can drift or shuffle until it falls. The hold takes that job
+off the policy the way SAFE does when plans stop coming: after `after` seconds of an unbroken stop
+goal the joint targets move from the measured pose to the stand pose with extra damping
+(`stand_targets`, which SAFE uses too) and stay there.
+
+The robot keeps sending its history while it holds, so the policy's history shows the stand it is
+in; when a moving goal arrives the hold lets go one tick later (the plan applied then is the first
+one asked for under the moving goal: the delayed-input timing) and blends from its last target to
+the policy's over `reentry_ticks`, as leaving SAFE does. A restart is then what the data shows
+after every stop: a walk off from a settled stand.
+
+Off unless asked (`after` None): every evaluation in the README is without it unless it says so.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol import go1
+from protocol.spaces import CONTROL_DT, NUM_JOINTS, STATE_DIM, is_stop_goal, state_slice
+
+_JOINT_POS = state_slice("joint_pos")
+_JOINT_VEL = state_slice("joint_vel")
+
+
+@dataclass(frozen=True)
+class StandHoldConfig:
+    """When the robot takes the stand over and how it moves there. `after` None: never."""
+
+    after: float | None = None  # s of unbroken stop goal before the robot holds the stand
+    blend_ticks: int = 25  # ticks from the measured pose to the stand pose (0.5 s at 50 Hz)
+    extra_damping: float = 1.0  # N·m·s/rad added to the PD damping while holding
+    reentry_ticks: int = 5  # ticks to blend from the hold's target to the policy's on release
+
+    def __post_init__(self) -> None:
+        if self.after is not None and not (math.isfinite(self.after) and self.after >= 0.0):
+            raise ValueError(f"`after` must be finite and >= 0, or None. Got {self.after}.")
+        if self.blend_ticks < 1:
+            raise ValueError(f"`blend_ticks` must be >= 1. Got {self.blend_ticks}.")
+        if not (math.isfinite(self.extra_damping) and self.extra_damping >= 0.0):
+            raise ValueError(f"`extra_damping` must be finite and >= 0. Got {self.extra_damping}.")
+        if self.reentry_ticks < 0:
+            raise ValueError(f"`reentry_ticks` must be >= 0. Got {self.reentry_ticks}.")
+
+
+def joint_limits() -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) joint ranges (12,) from the robot's facts (protocol.go1)."""
+    ranges = np.asarray(go1.JOINT_RANGES, dtype=np.float64)  # (12, 2)
+    if ranges.shape != (NUM_JOINTS, 2):
+        raise ValueError(f"joint ranges must be ({NUM_JOINTS}, 2). Got {ranges.shape}.")
+    return ranges[:, 0], ranges[:, 1]
+
+
+def stand_targets(
+    entry_pose: np.ndarray,
+    stand_pose: np.ndarray,
+    ticks: int,
+    blend_ticks: int,
+    joint_vel: np.ndarray,
+    extra_damping: float,
+    kp: float,
+    joint_low: np.ndarray,
+    joint_high: np.ndarray,
+) -> np.ndarray:
+    """Joint targets (12,) `ticks` ticks (>= 1) into a move from `entry_pose` to `stand_pose` over
+    `blend_ticks`, with `extra_damping` folded in and clipped to the joint ranges."""
+    beta = min(1.0, ticks / blend_ticks)
+    entry_pose = np.asarray(entry_pose, dtype=np.float64)
+    pose = entry_pose + beta * (np.asarray(stand_pose, dtype=np.float64) - entry_pose)
+    # Extra damping as a target offset: kp·(a − q) − kd·q̇ with a = pose − (c/kp)·q̇ adds −c·q̇.
+    damped = pose - (extra_damping / kp) * np.asarray(joint_vel, dtype=np.float64)
+    return np.clip(damped, joint_low, joint_high)
+
+
+def reentry_weight(step: int, reentry_ticks: int) -> float:
+    """Weight of the policy's action `step` ticks (>= 1) after a fallback let go: rises linearly
+    and reaches 1 one tick after the last blended one."""
+    return min(1.0, step / (reentry_ticks + 1))
+
+
+class StandHold:
+    """One robot's stand hold: call `act` once per tick with the goal in force and the policy's
+    action; it returns the action to apply and whether the hold produced it."""
+
+    def __init__(
+        self,
+        config: StandHoldConfig,
+        stand_pose: np.ndarray,
+        kp: float,
+        joint_low: np.ndarray,
+        joint_high: np.ndarray,
+        control_dt: float = CONTROL_DT,
+    ) -> None:
+        if not kp > 0.0:
+            raise ValueError(f"`kp` must be > 0. Got {kp}.")
+        self.config = config
+        self.stand_pose = np.asarray(stand_pose, dtype=np.float64).copy()
+        self.kp = float(kp)
+        self.joint_low = np.asarray(joint_low, dtype=np.float64)
+        self.joint_high = np.asarray(joint_high, dtype=np.float64)
+        self.control_dt = control_dt
+        self.holds = 0  # times the hold took a stand over, since construction
+        self.reset()
+
+    @property
+    def enabled(self) -> bool:
+        return self.config.after is not None
+
+    def reset(self) -> None:
+        """A new episode: no stop goal yet, not holding."""
+        self.holding = False
+        self._stop_time = 0.0  # s of unbroken stop goal so far
+        self._moving_ticks = 0  # ticks of a moving goal while holding
+        self._ticks = 0
+        self._entry_pose = self.stand_pose.copy()
+        self._last_target = self.stand_pose.copy()
+        self._reentry_step: int | None = None
+
+    def act(
+        self, goal: np.ndarray, state: np.ndarray, policy_action: np.ndarray
+    ) -> tuple[np.ndarray, bool]:
+        """(action to apply, True when it is the hold's) for this tick, given the goal in force,
+        the measured state (STATE_DIM,) and the action the policy's plan gives this tick."""
+        policy_action = np.asarray(policy_action, dtype=np.float64)
+        if not self.enabled:
+            return policy_action, False
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != (STATE_DIM,):
+            raise ValueError(f"`state` must have shape ({STATE_DIM},). Got {state.shape}.")
+        stop = bool(is_stop_goal(np.asarray(goal)))
+        self._stop_time = self._stop_time + self.control_dt if stop else 0.0
+        if self.holding:
+            self._moving_ticks = 0 if stop else self._moving_ticks + 1
+            # Let go on the second moving tick: the first one's plan was asked under the stop goal.
+            if self._moving_ticks >= 2:
+                self.holding = False
+                self._reentry_step = 0
+        elif stop and self._stop_time >= self.config.after:
+            self.holding = True
+            self.holds += 1
+            self._moving_ticks = 0
+            self._ticks = 0
+            self._reentry_step = None
+            self._entry_pose = state[_JOINT_POS].copy()
+        if self.holding:
+            self._ticks += 1
+            self._last_target = stand_targets(
+                self._entry_pose,
+                self.stand_pose,
+                self._ticks,
+                self.config.blend_ticks,
+                state[_JOINT_VEL],
+                self.config.extra_damping,
+                self.kp,
+                self.joint_low,
+                self.joint_high,
+            )
+            return self._last_target.copy(), True
+        if self._reentry_step is not None:
+            self._reentry_step += 1
+            alpha = reentry_weight(self._reentry_step, self.config.reentry_ticks)
+            if alpha < 1.0:
+                return alpha * policy_action + (1.0 - alpha) * self._last_target, False
+            self._reentry_step = None
+        return policy_action, False
