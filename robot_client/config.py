@@ -48,8 +48,8 @@ class RobotClientConfig:
     trusted_servers: tuple[str, ...] = ()
     # rad/s per rad: the heading hold between the goal and the policy (sim.heading_hold); 0 = off.
     heading_gain: float = 0.0
-    # s of unbroken stop goal after which the robot holds its stand itself (sim.stand_hold); None = off.
-    stand_after: float | None = None
+    # s of unbroken stop goal after which the robot holds its stand itself (sim.stand_hold); 0 = off.
+    stand_after: float = 0.0
 
     def __post_init__(self) -> None:
         validate_id(self.robot_id)
@@ -69,10 +69,10 @@ class RobotClientConfig:
             )
         if not (math.isfinite(self.heading_gain) and 0.0 <= self.heading_gain <= 5.0):
             raise ValueError(f"`heading_gain` must be in [0, 5]. Got {self.heading_gain}.")
-        if self.stand_after is not None and not (
-            math.isfinite(self.stand_after) and 0.0 <= self.stand_after <= 60.0
-        ):
-            raise ValueError(f"`stand_after` must be in [0, 60] s or None. Got {self.stand_after}.")
+        if not (math.isfinite(self.stand_after) and 0.0 <= self.stand_after <= 60.0):
+            raise ValueError(
+                f"`stand_after` must be in [0, 60] s (0: off). Got {self.stand_after}."
+            )
         if self.episode_ticks is not None and self.episode_ticks < 1:
             raise ValueError(f"`episode_ticks` must be >= 1 or None. Got {self.episode_ticks}.")
         if not 1 <= self.video_fps <= round(1.0 / self.control_dt):
@@ -130,10 +130,10 @@ class RobotSettings(ZenohSettings):
         description="rad/s per rad: hold the heading the goal's yaw rate asks for (integrated gyro, "
         "sim.heading_hold), e.g. 1; 0 leaves the goal as set",
     )
-    stand_after: float | None = Field(
+    stand_after: float = Field(
         _DEFAULT.stand_after,
         description="s of unbroken stop goal after which the robot holds its stand pose itself "
-        "(sim.stand_hold) until a moving goal arrives, e.g. 1; unset: the policy stands",
+        "(sim.stand_hold) until a moving goal arrives, e.g. 1; 0 leaves standing to the policy",
     )
     json_out: str = Field(
         "", description="write the run summary JSON here", json_schema_extra={"flag": "--json"}

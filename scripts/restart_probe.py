@@ -94,8 +94,8 @@ def main() -> None:
     parser.add_argument(
         "--stand-after",
         type=float,
-        default=None,
-        help="s of stop goal after which the robot holds its stand (sim.stand_hold); unset: off",
+        default=0.0,
+        help="s of stop goal after which the robot holds its stand (sim.stand_hold); 0: off",
     )
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()

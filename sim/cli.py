@@ -171,12 +171,12 @@ class EvalSettings(Settings):
         description="rad/s per rad: the robot's heading hold between the goal and a checkpoint "
         "(sim.heading_hold); 0 leaves it off",
     )
-    stand_after: float | None = Field(
-        None,
+    stand_after: float = Field(
+        0.0,
         ge=0.0,
         le=60.0,
         description="s of unbroken stop goal after which the robot holds its stand pose itself "
-        "(sim.stand_hold) until a moving goal arrives; unset: the checkpoint stands",
+        "(sim.stand_hold) until a moving goal arrives; 0 leaves standing to the checkpoint",
     )
 
 

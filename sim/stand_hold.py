@@ -14,7 +14,7 @@ one asked for under the moving goal: the delayed-input timing) and blends from i
 the policy's over `reentry_ticks`, as leaving SAFE does. A restart is then what the data shows
 after every stop: a walk off from a settled stand.
 
-Off unless asked (`after` None): every evaluation in the README is without it unless it says so.
+Off unless asked (`after` 0): every evaluation in the README is without it unless it says so.
 """
 
 from __future__ import annotations
@@ -33,16 +33,16 @@ _JOINT_VEL = state_slice("joint_vel")
 
 @dataclass(frozen=True)
 class StandHoldConfig:
-    """When the robot takes the stand over and how it moves there. `after` None: never."""
+    """When the robot takes the stand over and how it moves there. `after` 0: never."""
 
-    after: float | None = None  # s of unbroken stop goal before the robot holds the stand
+    after: float = 0.0  # s of unbroken stop goal before the robot holds the stand; 0 = off
     blend_ticks: int = 25  # ticks from the measured pose to the stand pose (0.5 s at 50 Hz)
     extra_damping: float = 1.0  # N·m·s/rad added to the PD damping while holding
     reentry_ticks: int = 5  # ticks to blend from the hold's target to the policy's on release
 
     def __post_init__(self) -> None:
-        if self.after is not None and not (math.isfinite(self.after) and self.after >= 0.0):
-            raise ValueError(f"`after` must be finite and >= 0, or None. Got {self.after}.")
+        if not (math.isfinite(self.after) and self.after >= 0.0):
+            raise ValueError(f"`after` must be finite and >= 0 (0: off). Got {self.after}.")
         if self.blend_ticks < 1:
             raise ValueError(f"`blend_ticks` must be >= 1. Got {self.blend_ticks}.")
         if not (math.isfinite(self.extra_damping) and self.extra_damping >= 0.0):
@@ -112,12 +112,12 @@ class StandHold:
 
     @property
     def enabled(self) -> bool:
-        return self.config.after is not None
+        return self.config.after > 0.0
 
     def reset(self) -> None:
         """A new episode: no stop goal yet, not holding."""
         self.holding = False
-        self._stop_time = 0.0  # s of unbroken stop goal so far
+        self._stop_ticks = 0  # ticks of unbroken stop goal so far
         self._moving_ticks = 0  # ticks of a moving goal while holding
         self._ticks = 0
         self._entry_pose = self.stand_pose.copy()
@@ -136,14 +136,14 @@ class StandHold:
         if state.shape != (STATE_DIM,):
             raise ValueError(f"`state` must have shape ({STATE_DIM},). Got {state.shape}.")
         stop = bool(is_stop_goal(np.asarray(goal)))
-        self._stop_time = self._stop_time + self.control_dt if stop else 0.0
+        self._stop_ticks = self._stop_ticks + 1 if stop else 0
         if self.holding:
             self._moving_ticks = 0 if stop else self._moving_ticks + 1
             # Let go on the second moving tick: the first one's plan was asked under the stop goal.
             if self._moving_ticks >= 2:
                 self.holding = False
                 self._reentry_step = 0
-        elif stop and self._stop_time >= self.config.after:
+        elif stop and self._stop_ticks * self.control_dt >= self.config.after - 1e-9:
             self.holding = True
             self.holds += 1
             self._moving_ticks = 0

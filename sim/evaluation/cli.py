@@ -53,13 +53,13 @@ def evaluate(
     model: str = "",
     rerun: str = "",
     heading_gain: float = 0.0,
-    stand_after: float | None = None,
+    stand_after: float = 0.0,
 ) -> list[dict]:
     """Run `trials` trials per goal; returns one result dict per goal (see the JSON layout).
     `model`: another Go1 MJCF (same joint, actuator, site and geom names) to evaluate on.
     `rerun`: log every trial (entity `{goal name}/trial_{k}`) to this .rrd file or viewer.
     `heading_gain`: the robot's heading hold (sim.heading_hold) at this gain; 0 leaves it off.
-    `stand_after`: the robot's stand hold (sim.stand_hold) after this many s of stop goal."""
+    `stand_after`: the robot's stand hold (sim.stand_hold) after this many s of stop goal; 0: off."""
     from sim.evaluation import metrics
     from sim.evaluation.policies import resolve_policy
     from sim.evaluation.rollout import heading_hold_for, rollout, stand_hold_for

@@ -59,10 +59,10 @@ def heading_hold_for(policy: Policy, gain: float, control_dt: float) -> HeadingH
     )
 
 
-def stand_hold_for(policy: Policy, after: float | None, env: Go1Env) -> StandHold | None:
-    """The robot's stand hold after `after` s of stop goal for `policy` (None when `after` is None
+def stand_hold_for(policy: Policy, after: float, env: Go1Env) -> StandHold | None:
+    """The robot's stand hold after `after` s of stop goal for `policy` (None when `after` is 0
     or the policy is an expert: experts stand on their own), as `robot_client` builds it."""
-    if after is None or is_expert(policy):
+    if after == 0.0 or is_expert(policy):
         return None
     low, high = joint_limits()
     return StandHold(

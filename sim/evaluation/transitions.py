@@ -89,11 +89,11 @@ def evaluate_schedules(
     plots: str = "",
     env=None,
     heading_gain: float = 0.0,
-    stand_after: float | None = None,
+    stand_after: float = 0.0,
 ) -> list[dict]:
     """Run `trials` randomized trials of each schedule; one result dict per schedule.
     `heading_gain`: the robot's heading hold (sim.heading_hold) at this gain; 0 leaves it off.
-    `stand_after`: the robot's stand hold (sim.stand_hold) after this many s of stop goal."""
+    `stand_after`: the robot's stand hold (sim.stand_hold) after this many s of stop goal; 0: off."""
     from sim.env import EnvConfig, Go1Env
     from sim.evaluation.policies import resolve_policy
     from sim.evaluation.rollout import heading_hold_for, rollout, stand_hold_for

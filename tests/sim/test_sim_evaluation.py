@@ -210,7 +210,7 @@ def test_the_stand_hold_keeps_the_stand_a_policy_would_leave() -> None:
 
     stop = np.array([0.0, 0.0, 0.27])
     settled = env.reset(seed=0, dynamics=Dynamics()).joint_pos  # standing on STAND_ACTION
-    for after in (None, 0.5):
+    for after in (0.0, 0.5):
         stand = stand_hold_for(policy, after, env)
         trial = rollout(
             env, policy, stop, Dynamics(), seed=0, max_time=2.0, on_step=last_pose, stand_hold=stand
@@ -218,7 +218,7 @@ def test_the_stand_hold_keeps_the_stand_a_policy_would_leave() -> None:
         assert not trial.fell and len(trial.time) == 100
         assert policy.calls == 101  # the bootstrap at tick 0, then one request per tick
         off_stand = float(np.max(np.abs(final["q"] - settled)))
-        if after is None:
+        if after == 0.0:
             assert stand is None and off_stand > 0.3
         else:
             assert stand.holds == 1 and off_stand < 0.02

@@ -32,7 +32,7 @@ def state(joint_pos: np.ndarray = STAND, joint_vel: np.ndarray | None = None) ->
     return s
 
 
-def hold(after: float | None, **kwargs) -> StandHold:
+def hold(after: float, **kwargs) -> StandHold:
     low, high = joint_limits()
     return StandHold(StandHoldConfig(after=after, **kwargs), STAND, KP, low, high, DT)
 
@@ -66,7 +66,7 @@ def test_reentry_weight_rises_to_one_after_the_blended_ticks() -> None:
 
 
 def test_off_passes_the_policy_through_and_never_holds() -> None:
-    h = hold(None)
+    h = hold(0.0)
     actions, held = run(h, [STOP] * 200)
     assert not any(held) and not h.enabled and h.holds == 0
     for a in actions:
@@ -97,7 +97,7 @@ def test_a_moving_goal_before_the_delay_restarts_it() -> None:
 def test_it_lets_go_one_tick_after_the_goal_moves_and_blends_back() -> None:
     """The first moving tick's plan was asked under the stop goal, so the hold keeps it; then the
     policy's action comes back over reentry_ticks."""
-    h = hold(0.0, blend_ticks=1, reentry_ticks=3)
+    h = hold(0.02, blend_ticks=1, reentry_ticks=3)
     actions, held = run(h, [STOP] * 3 + [WALK] * 6)
     assert held == [True] * 4 + [False] * 5
     np.testing.assert_allclose(actions[3], STAND)
@@ -106,7 +106,7 @@ def test_it_lets_go_one_tick_after_the_goal_moves_and_blends_back() -> None:
 
 
 def test_one_moving_tick_while_holding_does_not_let_go() -> None:
-    h = hold(0.0)
+    h = hold(0.02)
     _, held = run(h, [STOP] * 3 + [WALK] + [STOP] * 3)
     assert all(held) and h.holds == 1
 
@@ -138,7 +138,7 @@ def test_bad_settings_are_refused(kwargs: dict) -> None:
 
 def test_a_state_of_the_wrong_size_is_refused() -> None:
     with pytest.raises(ValueError, match="state"):
-        hold(0.0).act(STOP, np.zeros(12), POLICY)
+        hold(1.0).act(STOP, np.zeros(12), POLICY)
 
 
 def test_robot_and_eval_settings_carry_it_and_refuse_bad_values(monkeypatch) -> None:
@@ -150,7 +150,7 @@ def test_robot_and_eval_settings_carry_it_and_refuse_bad_values(monkeypatch) -> 
     monkeypatch.setenv("DIFFUSELOCO_STAND_AFTER", "1.5")
     assert RobotSettings().client_config().stand_after == 1.5
     monkeypatch.delenv("DIFFUSELOCO_STAND_AFTER")
-    assert RobotSettings().client_config().stand_after is None
+    assert RobotSettings().client_config().stand_after == 0.0
     for bad in (-1.0, 61.0, math.nan):
         with pytest.raises(ValidationError, match="stand_after"):
             RobotSettings(stand_after=bad)
