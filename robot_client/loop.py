@@ -77,7 +77,7 @@ class RobotClient:
         from sim.env import EnvConfig, Go1Env
         from sim.heading_hold import HeadingHold, HeadingHoldConfig
         from sim.history import ProprioHistory
-        from sim.stand_hold import StandHold, StandHoldConfig, joint_limits
+        from sim.stand_hold import StandHold, StandHoldConfig, StandPose
 
         self.config = config
         self.keys = KeySpace(config.prefix)
@@ -98,20 +98,15 @@ class RobotClient:
                 else RealTimeClock(config.control_dt, config.realtime_factor)
             )
         self.clock = clock
-        low, high = joint_limits()
-        self.modes = ModeMachine(config.safety, self.stand_action, float(self.env.kp), low, high)
+        stand_pose = StandPose.go1(float(self.env.kp))  # SAFE's and the stand hold's stand
+        self.modes = ModeMachine(config.safety, stand_pose)
         # Room for any h a checkpoint may have, so a swap to a longer h gets real tokens at once.
         self.history = ProprioHistory(MAX_HISTORY, self.stand_action)
         self.request_history = config.history  # h sent: the setting until the server names one
         self.gait = GaitMonitor()
         self.heading = HeadingHold(HeadingHoldConfig(gain=config.heading_gain), config.control_dt)
         self.stand = StandHold(
-            StandHoldConfig(after=config.stand_after),
-            self.stand_action,
-            float(self.env.kp),
-            low,
-            high,
-            config.control_dt,
+            StandHoldConfig(after=config.stand_after), stand_pose, config.control_dt
         )
         self.buffer = PlanBuffer()
         self.episode = -1

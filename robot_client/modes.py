@@ -19,7 +19,7 @@ import numpy as np
 
 from protocol.messages import RobotMode
 from robot_client.plan_buffer import Lookup
-from sim.stand_hold import reentry_weight, stand_targets
+from sim.stand_hold import StandPose, reentry_weight
 
 
 @dataclass(frozen=True)
@@ -55,21 +55,9 @@ class Decision:
 class ModeMachine:
     """Turns the plan-buffer lookup of each tick into an action and a mode, and counts mode changes."""
 
-    def __init__(
-        self,
-        config: SafetyConfig,
-        stand_pose: np.ndarray,
-        kp: float,
-        joint_low: np.ndarray,
-        joint_high: np.ndarray,
-    ) -> None:
-        if not kp > 0.0:
-            raise ValueError(f"`kp` must be > 0. Got {kp}.")
+    def __init__(self, config: SafetyConfig, stand: StandPose) -> None:
         self.config = config
-        self.stand_pose = np.asarray(stand_pose, dtype=np.float64).copy()
-        self.kp = float(kp)
-        self.joint_low = np.asarray(joint_low, dtype=np.float64)
-        self.joint_high = np.asarray(joint_high, dtype=np.float64)
+        self.stand = stand
         # The modes this machine picks; STAND is the stand hold's (robot_client.loop counts it).
         self.mode_changes: dict[str, int] = {
             m.value: 0 for m in (RobotMode.POLICY, RobotMode.PLAN_BUFFER, RobotMode.SAFE)
@@ -77,8 +65,8 @@ class ModeMachine:
         self.mode = RobotMode.SAFE
         self._startup = True
         self._safe_ticks = 0
-        self._entry_pose = self.stand_pose.copy()
-        self._last_action = self.stand_pose.copy()
+        self._entry_pose = self.stand.pose.copy()
+        self._last_action = self.stand.pose.copy()
         self._reentry_from: np.ndarray | None = None
         self._reentry_step = 0
 
@@ -137,16 +125,12 @@ class ModeMachine:
     def _safe_action(self, joint_vel: np.ndarray) -> np.ndarray:
         self._reentry_from = None
         self._safe_ticks += 1
-        return stand_targets(
+        return self.stand.targets(
             self._entry_pose,
-            self.stand_pose,
             self._safe_ticks,
             self.config.stand_blend_ticks,
             joint_vel,
             self.config.extra_damping,
-            self.kp,
-            self.joint_low,
-            self.joint_high,
         )
 
     def _blended(self, plan_action: np.ndarray) -> tuple[np.ndarray, float]:

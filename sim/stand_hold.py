@@ -6,7 +6,7 @@ do not all hold a stand for longer (README, "Standing still"): a policy that kee
 for a robot that should stand still can drift or shuffle until it falls. The hold takes that job
 off the policy the way SAFE does when plans stop coming: after `after` seconds of an unbroken stop
 goal the joint targets move from the measured pose to the stand pose with extra damping
-(`stand_targets`, which SAFE uses too) and stay there.
+(`StandPose.targets`, which SAFE uses too) and stay there.
 
 The robot keeps sending its history while it holds, so the policy's history shows the stand it is
 in; when a moving goal arrives the hold lets go one tick later (the plan applied then is the first
@@ -59,25 +59,48 @@ def joint_limits() -> tuple[np.ndarray, np.ndarray]:
     return ranges[:, 0], ranges[:, 1]
 
 
-def stand_targets(
-    entry_pose: np.ndarray,
-    stand_pose: np.ndarray,
-    ticks: int,
-    blend_ticks: int,
-    joint_vel: np.ndarray,
-    extra_damping: float,
-    kp: float,
-    joint_low: np.ndarray,
-    joint_high: np.ndarray,
-) -> np.ndarray:
-    """Joint targets (12,) `ticks` ticks (>= 1) into a move from `entry_pose` to `stand_pose` over
-    `blend_ticks`, with `extra_damping` folded in and clipped to the joint ranges."""
-    beta = min(1.0, ticks / blend_ticks)
-    entry_pose = np.asarray(entry_pose, dtype=np.float64)
-    pose = entry_pose + beta * (np.asarray(stand_pose, dtype=np.float64) - entry_pose)
-    # Extra damping as a target offset: kp·(a − q) − kd·q̇ with a = pose − (c/kp)·q̇ adds −c·q̇.
-    damped = pose - (extra_damping / kp) * np.asarray(joint_vel, dtype=np.float64)
-    return np.clip(damped, joint_low, joint_high)
+@dataclass(frozen=True, eq=False)
+class StandPose:
+    """Where a fallback stands the robot: the stand pose, the PD stiffness that folds extra
+    damping into targets, and the joint ranges the targets stay in. SAFE and the stand hold
+    both move the robot here."""
+
+    pose: np.ndarray  # (12,) rad
+    kp: float  # N·m/rad
+    joint_low: np.ndarray  # (12,) rad
+    joint_high: np.ndarray  # (12,) rad
+
+    def __post_init__(self) -> None:
+        if not self.kp > 0.0:
+            raise ValueError(f"`kp` must be > 0. Got {self.kp}.")
+        for name in ("pose", "joint_low", "joint_high"):
+            value = np.asarray(getattr(self, name), dtype=np.float64)
+            if value.shape != (NUM_JOINTS,):
+                raise ValueError(f"`{name}` must have shape ({NUM_JOINTS},). Got {value.shape}.")
+            object.__setattr__(self, name, value.copy())
+
+    @classmethod
+    def go1(cls, kp: float) -> StandPose:
+        """The Go1's home pose and joint ranges (protocol.go1) at stiffness `kp`."""
+        low, high = joint_limits()
+        return cls(np.asarray(go1.HOME_POSE, dtype=np.float64), float(kp), low, high)
+
+    def targets(
+        self,
+        entry_pose: np.ndarray,
+        ticks: int,
+        blend_ticks: int,
+        joint_vel: np.ndarray,
+        extra_damping: float,
+    ) -> np.ndarray:
+        """Joint targets (12,) `ticks` ticks (>= 1) into a move from `entry_pose` to the stand
+        pose over `blend_ticks`, with `extra_damping` folded in and clipped to the joint ranges."""
+        beta = min(1.0, ticks / blend_ticks)
+        entry_pose = np.asarray(entry_pose, dtype=np.float64)
+        pose = entry_pose + beta * (self.pose - entry_pose)
+        # Extra damping as a target offset: kp·(a − q) − kd·q̇ with a = pose − (c/kp)·q̇ adds −c·q̇.
+        damped = pose - (extra_damping / self.kp) * np.asarray(joint_vel, dtype=np.float64)
+        return np.clip(damped, self.joint_low, self.joint_high)
 
 
 def reentry_weight(step: int, reentry_ticks: int) -> float:
@@ -91,21 +114,10 @@ class StandHold:
     action; it returns the action to apply and whether the hold produced it."""
 
     def __init__(
-        self,
-        config: StandHoldConfig,
-        stand_pose: np.ndarray,
-        kp: float,
-        joint_low: np.ndarray,
-        joint_high: np.ndarray,
-        control_dt: float = CONTROL_DT,
+        self, config: StandHoldConfig, stand: StandPose, control_dt: float = CONTROL_DT
     ) -> None:
-        if not kp > 0.0:
-            raise ValueError(f"`kp` must be > 0. Got {kp}.")
         self.config = config
-        self.stand_pose = np.asarray(stand_pose, dtype=np.float64).copy()
-        self.kp = float(kp)
-        self.joint_low = np.asarray(joint_low, dtype=np.float64)
-        self.joint_high = np.asarray(joint_high, dtype=np.float64)
+        self.stand = stand
         self.control_dt = control_dt
         self.holds = 0  # times the hold took a stand over, since construction
         self.reset()
@@ -120,8 +132,8 @@ class StandHold:
         self._stop_ticks = 0  # ticks of unbroken stop goal so far
         self._moving_ticks = 0  # ticks of a moving goal while holding
         self._ticks = 0
-        self._entry_pose = self.stand_pose.copy()
-        self._last_target = self.stand_pose.copy()
+        self._entry_pose = self.stand.pose.copy()
+        self._last_target = self.stand.pose.copy()
         self._reentry_step: int | None = None
 
     def act(
@@ -152,16 +164,12 @@ class StandHold:
             self._entry_pose = state[_JOINT_POS].copy()
         if self.holding:
             self._ticks += 1
-            self._last_target = stand_targets(
+            self._last_target = self.stand.targets(
                 self._entry_pose,
-                self.stand_pose,
                 self._ticks,
                 self.config.blend_ticks,
                 state[_JOINT_VEL],
                 self.config.extra_damping,
-                self.kp,
-                self.joint_low,
-                self.joint_high,
             )
             return self._last_target.copy(), True
         if self._reentry_step is not None:

@@ -13,13 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.env import STAND_ACTION, Go1Env, Observation
+from sim.env import Go1Env, Observation
 from sim.evaluation.policies import Policy, is_expert
 from sim.evaluation.suites import GoalSchedule
 from sim.heading_hold import HeadingHold, HeadingHoldConfig
 from sim.randomization import Dynamics
 from sim.receding_horizon import RecedingHorizon
-from sim.stand_hold import StandHold, StandHoldConfig, joint_limits
+from sim.stand_hold import StandHold, StandHoldConfig, StandPose
 
 
 @dataclass
@@ -64,14 +64,8 @@ def stand_hold_for(policy: Policy, after: float, env: Go1Env) -> StandHold | Non
     or the policy is an expert: experts stand on their own), as `robot_client` builds it."""
     if after == 0.0 or is_expert(policy):
         return None
-    low, high = joint_limits()
     return StandHold(
-        StandHoldConfig(after=after),
-        STAND_ACTION,
-        env.config.kp,
-        low,
-        high,
-        env.config.control_dt,
+        StandHoldConfig(after=after), StandPose.go1(env.config.kp), env.config.control_dt
     )
 
 

@@ -9,7 +9,7 @@ from protocol.messages import RobotMode
 from robot_client.modes import ModeMachine, SafetyConfig
 from robot_client.plan_buffer import Plan, PlanBuffer
 from sim.env import STAND_ACTION
-from sim.stand_hold import joint_limits
+from sim.stand_hold import StandPose, joint_limits
 
 STAND = np.asarray(STAND_ACTION, dtype=np.float64)
 ZERO = np.zeros(12)
@@ -17,7 +17,7 @@ ZERO = np.zeros(12)
 
 def machine(**kwargs) -> ModeMachine:
     low, high = joint_limits()
-    m = ModeMachine(SafetyConfig(**kwargs), STAND, kp=60.0, joint_low=low, joint_high=high)
+    m = ModeMachine(SafetyConfig(**kwargs), StandPose(STAND, 60.0, low, high))
     m.reset(STAND)
     return m
 

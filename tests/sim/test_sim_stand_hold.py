@@ -9,13 +9,7 @@ import pytest
 
 from protocol import go1
 from protocol.spaces import STATE_DIM, state_slice
-from sim.stand_hold import (
-    StandHold,
-    StandHoldConfig,
-    joint_limits,
-    reentry_weight,
-    stand_targets,
-)
+from sim.stand_hold import StandHold, StandHoldConfig, StandPose, joint_limits, reentry_weight
 
 STAND = np.asarray(go1.HOME_POSE, dtype=np.float64)
 STOP = np.array([0.0, 0.0, 0.27])
@@ -33,8 +27,7 @@ def state(joint_pos: np.ndarray = STAND, joint_vel: np.ndarray | None = None) ->
 
 
 def hold(after: float, **kwargs) -> StandHold:
-    low, high = joint_limits()
-    return StandHold(StandHoldConfig(after=after, **kwargs), STAND, KP, low, high, DT)
+    return StandHold(StandHoldConfig(after=after, **kwargs), StandPose.go1(KP), DT)
 
 
 def run(h: StandHold, goals, joint_pos: np.ndarray = STAND) -> tuple[list[np.ndarray], list[bool]]:
@@ -47,17 +40,28 @@ def run(h: StandHold, goals, joint_pos: np.ndarray = STAND) -> tuple[list[np.nda
 
 
 def test_stand_targets_blend_to_the_stand_add_damping_and_stay_in_range() -> None:
+    stand = StandPose.go1(KP)
     low, high = joint_limits()
+    np.testing.assert_array_equal(stand.pose, STAND)
     entry = STAND + 0.1
     zero = np.zeros(12)
-    half = stand_targets(entry, STAND, 5, 10, zero, 1.0, KP, low, high)
-    np.testing.assert_allclose(half, STAND + 0.05)
-    np.testing.assert_allclose(stand_targets(entry, STAND, 30, 10, zero, 1.0, KP, low, high), STAND)
+    np.testing.assert_allclose(stand.targets(entry, 5, 10, zero, 1.0), STAND + 0.05)
+    np.testing.assert_allclose(stand.targets(entry, 30, 10, zero, 1.0), STAND)
     vel = np.full(12, 2.0)  # the fold-in: -c/kp per rad/s of joint speed
-    damped = stand_targets(STAND, STAND, 10, 10, vel, 1.0, KP, low, high)
-    np.testing.assert_allclose(damped, np.clip(STAND - 0.1, low, high))
-    far = stand_targets(STAND + 10.0, STAND, 1, 10, zero, 0.0, KP, low, high)
+    np.testing.assert_allclose(
+        stand.targets(STAND, 10, 10, vel, 1.0), np.clip(STAND - 0.1, low, high)
+    )
+    far = stand.targets(STAND + 10.0, 1, 10, zero, 0.0)
     assert np.all(far <= high) and np.all(far >= low)
+
+
+@pytest.mark.parametrize("kp", [0.0, -1.0, math.nan])
+def test_a_stand_pose_needs_a_positive_stiffness_and_twelve_joints(kp: float) -> None:
+    low, high = joint_limits()
+    with pytest.raises(ValueError, match="kp"):
+        StandPose(STAND, kp, low, high)
+    with pytest.raises(ValueError, match="pose"):
+        StandPose(STAND[:6], 20.0, low, high)
 
 
 def test_reentry_weight_rises_to_one_after_the_blended_ticks() -> None:
