@@ -27,7 +27,6 @@ from typing import Any
 
 import numpy as np
 
-from protocol import go1
 from protocol.codec import MAX_HISTORY
 from protocol.keys import KeySpace
 from protocol.messages import InferenceRequest, RobotMode, RobotState, Telemetry
@@ -82,7 +81,6 @@ class RobotClient:
         self.config = config
         self.keys = KeySpace(config.prefix)
         self.env = env if env is not None else Go1Env(EnvConfig(control_dt=config.control_dt))
-        self.stand_action = np.asarray(go1.HOME_POSE, dtype=np.float64)  # the safe-mode stand
         self._owns_transport = transport is None
         self.transport = transport or ZenohTransport(
             config.zenoh,
@@ -99,6 +97,7 @@ class RobotClient:
             )
         self.clock = clock
         stand_pose = StandPose.go1(float(self.env.kp))  # SAFE's and the stand hold's stand
+        self.stand_action = stand_pose.pose  # also a_{-1}, the action before tick 0
         self.modes = ModeMachine(config.safety, stand_pose)
         # Room for any h a checkpoint may have, so a swap to a longer h gets real tokens at once.
         self.history = ProprioHistory(MAX_HISTORY, self.stand_action)
