@@ -140,7 +140,7 @@ services:
     environment:
       <<: *zenoh-client
       DIFFUSELOCO_ROBOT_ID: ${DIFFUSELOCO_ROBOT_ID:-go1-0}
-      # The robot's own loops (README): heading hold gain and stand hold delay, 0 = off.
+      # The robot's own loops (docs/results.md): heading hold gain and stand hold delay, 0 = off.
       DIFFUSELOCO_HEADING_GAIN: ${DIFFUSELOCO_HEADING_GAIN:-0}
       DIFFUSELOCO_STAND_AFTER: ${DIFFUSELOCO_STAND_AFTER:-0}
       # The zenoh user named like the robot: it may publish and query only as that id.

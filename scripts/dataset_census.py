@@ -1,4 +1,4 @@
-"""One row of the README's dataset table: transitions, episodes, per expert, stops, resumes, falls.
+"""One row of the dataset table in docs/results.md: transitions, episodes, per expert, stops, resumes, falls.
 
     .venv/bin/python scripts/dataset_census.py data/go1_walk_instride.zarr
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Export the shipped checkpoints from their training runs and evaluate them (the README's tables).
+# Export the shipped checkpoints from their training runs and evaluate them (the tables in docs/results.md).
 # Run after the `diffuseloco train` commands in the README.
 #   checkpoints/go1_walk.onnx         runs/go1_walk        small, h = 16, DDPM 10 steps, trot + pace (default)
 #   checkpoints/go1_walk_int8.onnx    go1_walk.onnx        the same weights, 8-bit per-step matrices

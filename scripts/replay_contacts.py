@@ -6,7 +6,7 @@ GOAL is the index of the paper-suite goal, TRIAL the trial k, so each replay dra
 `diffuseloco eval --suite paper --seed SEED`'s trial. The sampling noise is drawn anew, so a
 replay is a trial of the same robot, not a copy of the evaluated one. Each tick prints the legs off the
 ground (A = FR, B = FL, C = RR, D = RL; '.' = in contact): the first 75 ticks, and the last 25 of a fall.
-It is how the four-gait falls were read (README, "Four gaits: why a longer history").
+It is how the four-gait falls were read (docs/results.md, "Four gaits: why a longer history").
 """
 
 from __future__ import annotations

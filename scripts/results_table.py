@@ -1,4 +1,4 @@
-"""Markdown table of `diffuseloco eval` JSON files side by side (the README's tables).
+"""Markdown table of `diffuseloco eval` JSON files side by side (the tables in docs/results.md).
 
     .venv/bin/python scripts/results_table.py results/eval/expert_trot.json results/eval/go1_walk_v6n_12m/go1_walk.json
 

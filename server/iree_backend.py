@@ -40,7 +40,7 @@ TARGET_FLAGS = (
     "--iree-hal-local-target-device-backends=llvm-cpu",
     "--iree-llvmcpu-target-cpu=host",
 )
-# Chosen by bench/iree_probe.py (README, "Another compiler: IREE"): on the shipped DDPM O2 beat
+# Chosen by bench/iree_probe.py (docs/results.md, "Another compiler: IREE"): on the shipped DDPM O2 beat
 # O3 with data tiling and ukernels at batch 1 (0.46 against 0.63 ms) and at batch 32 (12.5
 # against 22.2 ms); data tiling won only for `walk` at batch 1 (weights larger than L2).
 COMPILE_FLAGS = (*TARGET_FLAGS, "--iree-opt-level=O2")

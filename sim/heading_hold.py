@@ -18,7 +18,7 @@ The hold is a slow loop for a steady bias; disturbances are the policy's to ride
   is under way, and its correction changes at most `max_correction_rate`: a start-up stumble that
   yaws the trunk 0.2 rad in 0.2 s otherwise has the policy asked to turn mid-recovery.
 Versions without these parts saw go1_walk fall early in forward_0.7 trials (3 of 30, then 1 of 50);
-whether the hold or the policy's own start caused them was not separated (README, heading hold).
+whether the hold or the policy's own start caused them was not separated (docs/results.md, heading hold).
 
 The goal a user sets stays the goal that is recorded and scored; only the policy's input changes.
 A stop goal resets the hold (a standing robot must not be asked to turn back).

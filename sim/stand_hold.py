@@ -2,7 +2,7 @@
 
 The stop goal is the robot's goal from the moment it starts until someone sets one, and after every
 stop. The data's stops last 1-3 s including the braking and never come first, and the shipped DDPMs
-do not all hold a stand for longer (README, "Standing still"): a policy that keeps sampling plans
+do not all hold a stand for longer (docs/results.md, "Standing still"): a policy that keeps sampling plans
 for a robot that should stand still can drift or shuffle until it falls. The hold takes that job
 off the policy the way SAFE does when plans stop coming: after `after` seconds of an unbroken stop
 goal the joint targets move from the measured pose to the stand pose with extra damping
@@ -14,7 +14,7 @@ one asked for under the moving goal: the delayed-input timing) and blends from i
 the policy's over `reentry_ticks`, as leaving SAFE does. A restart is then what the data shows
 after every stop: a walk off from a settled stand.
 
-Off unless asked (`after` 0): every evaluation in the README is without it unless it says so.
+Off unless asked (`after` 0): every evaluation in docs/results.md is without it unless it says so.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ error when they were included, 0.01 rad without).
 8 bits: each per-step MatMul becomes `DynamicQuantizeLinear` + `MatMulInteger` (fused by ORT into
 `DynamicQuantizeMatMul`: u8 activations quantized per tensor at run time, s8 weights, MLAS's
 QGEMM, on AMX where the CPU has it), optionally `Attention` → `QAttention`; `export --weights
-int8dyn` writes it with per-channel weights. Measured for issue 15 (bench/int8_probe.py, README
+int8dyn` writes it with per-channel weights. Measured for issue 15 (bench/int8_probe.py, docs/results.md
 "8-bit activations and weights"): 0.567 against fp32's 0.598 ms per robot at batch 32 on the
 shipped DDPM, 1.51 against 1.11 ms at batch 1, and it fails the closed-loop rule — the GEMMs are
 a quarter of a batch-32 call (the attention kernels half), and the per-tensor quantize of each

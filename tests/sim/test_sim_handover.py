@@ -106,7 +106,7 @@ def test_the_fingerprint_names_the_handover_and_its_takeover_and_old_configs_kee
         cfg, handover=dataclasses.replace(cfg.handover, checkpoint_id="0" * 16)
     )
     assert other.fingerprint() != cfg.fingerprint()
-    # go1_walk_v6n's recipe (README) still hashes to the fingerprint its store carries.
+    # go1_walk_v6n's recipe (docs/results.md, Dataset) still hashes to the fingerprint its store carries.
     from sim.randomization import DynamicsRanges
 
     walk_data = CollectConfig(
@@ -117,7 +117,7 @@ def test_the_fingerprint_names_the_handover_and_its_takeover_and_old_configs_kee
         ranges=DynamicsRanges(action_noise_probability=0.5),
     )
     assert walk_data.fingerprint() == "822ff7b405d94e35"
-    # The handover recipes of questions 6 and 7 (README) with the takeover each dataset was
+    # The handover recipes of questions 6 and 7 (docs/results.md) with the takeover each dataset was
     # collected with hash to their stores' fingerprints; the default takeover is other data.
     handover = HandoverConfig(
         policy="checkpoint:results/eval/history/walk_h16_12m_startpace90_s1.onnx",
