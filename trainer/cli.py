@@ -19,7 +19,7 @@ from pydantic import Field, field_validator, model_validator
 
 from protocol.codec import MAX_HISTORY
 from protocol.settings import POSITIONAL, Settings, SettingsError, add_arguments, from_args
-from trainer.config import config_names
+from trainer.config import ExperimentConfig, config_names, get_config
 
 logger = logging.getLogger(__name__)
 
@@ -101,11 +101,9 @@ def parse_expert_counts(text: str) -> dict[str, int]:
     return counts
 
 
-def _train(args: argparse.Namespace) -> int:
-    from trainer.config import get_config
-    from trainer.train import ConfigConflict, ResumeMismatch, train
-
-    settings: TrainSettings = from_args(args)
+def experiment_config(settings: TrainSettings) -> ExperimentConfig:
+    """The trainer.config.ExperimentConfig `settings` describe: the preset with every given
+    value replaced. SettingsError naming the value a config refuses."""
     cfg = get_config(settings.config)
     overrides: dict = {}
     if settings.samples is not None:
@@ -143,6 +141,14 @@ def _train(args: argparse.Namespace) -> int:
         cfg.model = dataclasses.replace(cfg.model, **model)
     except ValueError as exc:
         raise SettingsError(str(exc)) from exc
+    return cfg
+
+
+def _train(args: argparse.Namespace) -> int:
+    from trainer.train import ConfigConflict, ResumeMismatch, train
+
+    settings: TrainSettings = from_args(args)
+    cfg = experiment_config(settings)
     if not Path(settings.data).exists():
         raise SettingsError(f"`data`: no dataset at {settings.data}")
     out = Path(settings.out)
