@@ -15,6 +15,7 @@ restarted before it had come to rest.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from collections import Counter
 from pathlib import Path
@@ -33,6 +34,7 @@ from sim.evaluation.suites import (
     schedule_trial_dynamics,
     schedule_trial_seed,
 )
+from sim.stand_hold import StandHold
 
 WALK = 5.0  # s before the stop, as in stop_and_go_0.5
 TAIL = 0.5  # s: the end of the stop whose motion is measured
@@ -97,6 +99,12 @@ def main() -> None:
         default=0.0,
         help="s of stop goal after which the robot holds its stand (sim.stand_hold); 0: off",
     )
+    parser.add_argument(
+        "--reentry-ticks",
+        type=int,
+        default=None,
+        help="ticks the hold blends into the policy's actions on release (default: the hold's)",
+    )
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     stops = [float(s) for s in args.stops.split(",")]
@@ -104,6 +112,9 @@ def main() -> None:
     env = make_env("")
     policy = resolve_policy(args.policy)
     stand = stand_hold_for(policy, args.stand_after, env)
+    if stand is not None and args.reentry_ticks is not None:
+        config = dataclasses.replace(stand.config, reentry_ticks=args.reentry_ticks)
+        stand = StandHold(config, stand.stand, stand.control_dt)
     rows: dict[str, list[dict]] = {f"{s:g}": [] for s in stops}
     for k in range(args.trials):
         for stop in stops:

@@ -10,9 +10,14 @@ goal the joint targets move from the measured pose to the stand pose with extra 
 
 The robot keeps sending its history while it holds, so the policy's history shows the stand it is
 in; when a moving goal arrives the hold lets go one tick later (the plan applied then is the first
-one asked for under the moving goal: the delayed-input timing) and blends from its last target to
-the policy's over `reentry_ticks`, as leaving SAFE does. A restart is then what the data shows
-after every stop: a walk off from a settled stand.
+one asked for under the moving goal: the delayed-input timing) and applies the policy's actions
+from that tick on, as leaving SAFE at start-up does. A restart is then a walk off from a settled
+stand. Blending the hold's last target into the first actions instead (`reentry_ticks` > 0, as
+leaving SAFE after a lost link does) made the four-gait policy restart in pronk in 49 of 60
+restarts with 5 blended ticks, against 5 of 60 unblended (scripts/restart_probe.py,
+results/eval/stand_hold/restarts/); its first plans from a held stand are near pace or trot in 79 %
+of draws (results/eval/stand_hold/held_start_census.py), so the blend, not the still stand, made
+those restarts pronk.
 
 Off unless asked (`after` 0): every evaluation in docs/results.md is without it unless it says so.
 """
@@ -38,7 +43,7 @@ class StandHoldConfig:
     after: float = 0.0  # s of unbroken stop goal before the robot holds the stand; 0 = off
     blend_ticks: int = 25  # ticks from the measured pose to the stand pose (0.5 s at 50 Hz)
     extra_damping: float = 1.0  # N·m·s/rad added to the PD damping while holding
-    reentry_ticks: int = 5  # ticks to blend from the hold's target to the policy's on release
+    reentry_ticks: int = 0  # ticks to blend from the hold's target to the policy's on release
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.after) and self.after >= 0.0):

@@ -219,7 +219,7 @@ def test_the_stand_hold_takes_a_lasting_stop_and_hands_back_to_the_policy(
 ) -> None:
     """Stop goal from the start, `stand_after` 0.2 s: the robot follows the plans for 0.2 s, then
     holds its stand (mode STAND) while it keeps asking; a goal sent at request tick 70 hands the
-    robot back to the plans one tick after it arrives, blended in as after SAFE."""
+    robot back to the plans one tick after it arrives, the plan's own action from that tick on."""
     sent = threading.Event()
 
     def script(req) -> str:
@@ -245,10 +245,9 @@ def test_the_stand_hold_takes_a_lasting_stop_and_hands_back_to_the_policy(
     for r in records[first + 30 : moving]:  # settled on the stand pose, no plan behind it
         assert r.plan_seq == -1 and r.plan_action is None
         np.testing.assert_allclose(r.action, stand, atol=0.02)
-    back = records[moving + 1]
-    assert back.plan_action is not None and not np.allclose(back.action, back.plan_action)
-    settled = records[moving + 7]
-    np.testing.assert_allclose(settled.action, settled.plan_action, rtol=1e-6)
+    for r in records[moving + 1 : moving + 8]:  # no blend from the hold's target
+        assert r.plan_action is not None
+        np.testing.assert_allclose(r.action, r.plan_action, rtol=1e-6)
     asked = {r.tick for r in policy.requests}
     assert set(range(1, 130)) <= asked  # the robot kept asking while it held the stand
     assert summary.mode_changes[RobotMode.STAND.value] == 1

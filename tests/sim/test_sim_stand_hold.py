@@ -109,6 +109,15 @@ def test_it_lets_go_one_tick_after_the_goal_moves_and_blends_back() -> None:
         np.testing.assert_allclose(actions[k], weight * POLICY + (1 - weight) * STAND)
 
 
+def test_by_default_the_policys_own_action_comes_back_at_once() -> None:
+    # A blend from the stand damped the four-gait policy's first steps into pronk (sim.stand_hold).
+    h = hold(0.02, blend_ticks=1)
+    actions, held = run(h, [STOP] * 3 + [WALK] * 3)
+    assert held == [True] * 4 + [False] * 2
+    for action in actions[4:]:
+        np.testing.assert_allclose(action, POLICY)
+
+
 def test_one_moving_tick_while_holding_does_not_let_go() -> None:
     h = hold(0.02)
     _, held = run(h, [STOP] * 3 + [WALK] + [STOP] * 3)
