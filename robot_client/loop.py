@@ -287,7 +287,8 @@ class RobotClient:
         action, held = self.stand.act(goal, self._obs.state, decision.action)
         if held:
             return Decision(RobotMode.STAND, action, -1, -1, -1, 0.0, None)
-        return dataclasses.replace(decision, action=action)  # blended back in when reentry_ticks > 0
+        # The policy's action, blended back in after a hold when reentry_ticks > 0.
+        return dataclasses.replace(decision, action=action)
 
     def _goal(self) -> np.ndarray:
         goal = self.transport.goals.get()
