@@ -34,14 +34,17 @@ def _commands_block() -> str:
     return re.sub(r"\\\n\s*", " ", block)  # one line per command
 
 
+def _command_lines(block: str, command: str) -> list[list[str]]:
+    """The words of each `diffuseloco COMMAND ...` line of the block, comments dropped."""
+    lines = (shlex.split(line, comments=True) for line in block.splitlines())
+    return [words for words in lines if words[:2] == ["diffuseloco", command]]
+
+
 def _collect_fingerprints(block: str) -> dict[str, str]:
     register_components()  # `checkpoint:` handover policies, as `diffuseloco` itself does
     parser = build_parser()
     fingerprints = {}
-    for line in block.splitlines():
-        words = shlex.split(line, comments=True)
-        if words[:2] != ["diffuseloco", "collect"]:
-            continue
+    for words in _command_lines(block, "collect"):
         cfg = from_args(parser.parse_args(words[1:])).collect_config()
         fingerprints[cfg.out] = cfg.fingerprint()
     return fingerprints
@@ -60,10 +63,7 @@ def _train_configs(block: str) -> dict[str, dict]:
     budgets = re.search(r"^for budget in ([\d ]+); do", block, re.M).group(1).split()
     parser = build_parser()
     configs = {}
-    for line in block.splitlines():
-        words = shlex.split(line, comments=True)
-        if words[:2] != ["diffuseloco", "train"]:
-            continue
+    for words in _command_lines(block, "train"):
         words = [w for word in words for w in (recipe if word == "$recipe" else [word])]
         words = [budgets[-1] if w == "$budget" else w for w in words]
         name = words[words.index("--out") + 1].removeprefix("runs/")
