@@ -19,6 +19,18 @@ from pathlib import Path
 from server.engine import checkpoint_id_of
 from sim.randomization import DESCRIPTION_OWNED
 
+# The stand hold as every file with `stand_after` but no `stand_hold` record ran it: until
+# 2026-12-24 20:00 it blended its target into the policy's first actions over 5 ticks.
+_HOLD_BEFORE_ITS_RECORD = {"blend_ticks": 25, "extra_damping": 1.0, "reentry_ticks": 5}
+
+
+def _stand_hold(run: dict) -> dict | None:
+    """The stand hold a run's trials ran under (None: off)."""
+    if "stand_hold" in run:
+        return run["stand_hold"]
+    after = run.get("stand_after") or 0.0
+    return {"after": after, **_HOLD_BEFORE_ITS_RECORD} if after else None
+
 
 def _as_applied(dynamics: dict | None, model: str | None) -> dict | None:
     """A trial's dynamics as the env applied them: files written before 2026-12-23 recorded the
@@ -48,6 +60,7 @@ def tally(checkpoint_id: str, root: Path) -> tuple[Counter[str], Counter[str]]:
             run.get("model"),
             run.get("heading_gain"),
             run.get("stand_after") or 0.0,  # files before the stand hold ran without it
+            json.dumps(_stand_hold(run), sort_keys=True),
             # Each trial's drawn dynamics tell apart runs on one seed (a --push run draws kicks, a
             # --friction run its friction), also in files older than the "dynamics" record.
             json.dumps(

@@ -285,6 +285,10 @@ def _write_json(
     args: EvalSettings, via: str, results: list[dict], served_info: dict | None = None
 ) -> None:
     """The `--json` file of an eval run (any suite)."""
+    import dataclasses
+
+    from sim.stand_hold import StandHoldConfig
+
     if not args.json_out:
         return
     Path(args.json_out).parent.mkdir(parents=True, exist_ok=True)
@@ -297,6 +301,12 @@ def _write_json(
         "model": args.model or None,
         "heading_gain": args.heading_gain,
         "stand_after": args.stand_after,
+        # The whole hold as it ran: its release changed on 2026-12-24 (sim.stand_hold).
+        "stand_hold": (
+            dataclasses.asdict(StandHoldConfig(after=args.stand_after))
+            if args.stand_after
+            else None
+        ),
         # The conditions that change the trials' dynamics draw (sim.evaluation.suites.trial_dynamics).
         "dynamics": {
             "nominal": args.nominal,

@@ -93,6 +93,7 @@ def test_eval_cli_runs_transitions_on_another_description(tmp_path) -> None:
     assert main(argv) == 0
     data = json.loads(out.read_text())
     assert data["model"] == str(variant) and data["suite"] == "transitions"
+    assert data["stand_after"] == 0.0 and data["stand_hold"] is None
     stop_and_go = data["results"][0]
     assert stop_and_go["stability_pct"] == 100.0
     gaits = [s["gaits"] for s in stop_and_go["segments"]]
