@@ -15,7 +15,6 @@ restarted before it had come to rest.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 from collections import Counter
 from pathlib import Path
@@ -34,7 +33,6 @@ from sim.evaluation.suites import (
     schedule_trial_dynamics,
     schedule_trial_seed,
 )
-from sim.stand_hold import StandHold
 
 WALK = 5.0  # s before the stop, as in stop_and_go_0.5
 TAIL = 0.5  # s: the end of the stop whose motion is measured
@@ -111,10 +109,8 @@ def main() -> None:
     register_components()  # the `checkpoint:` policy kind, as the CLI registers it
     env = make_env("")
     policy = resolve_policy(args.policy)
-    stand = stand_hold_for(policy, args.stand_after, env)
-    if stand is not None and args.reentry_ticks is not None:
-        config = dataclasses.replace(stand.config, reentry_ticks=args.reentry_ticks)
-        stand = StandHold(config, stand.stand, stand.control_dt)
+    reentry = {} if args.reentry_ticks is None else {"reentry_ticks": args.reentry_ticks}
+    stand = stand_hold_for(policy, args.stand_after, env, **reentry)
     rows: dict[str, list[dict]] = {f"{s:g}": [] for s in stops}
     for k in range(args.trials):
         for stop in stops:

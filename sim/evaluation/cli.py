@@ -287,7 +287,7 @@ def _write_json(
     """The `--json` file of an eval run (any suite)."""
     import dataclasses
 
-    from sim.stand_hold import StandHoldConfig
+    from sim.evaluation.rollout import stand_hold_config
 
     if not args.json_out:
         return
@@ -303,9 +303,7 @@ def _write_json(
         "stand_after": args.stand_after,
         # The whole hold as it ran: its release changed on 2026-12-24 (sim.stand_hold).
         "stand_hold": (
-            dataclasses.asdict(StandHoldConfig(after=args.stand_after))
-            if args.stand_after
-            else None
+            dataclasses.asdict(stand_hold_config(args.stand_after)) if args.stand_after else None
         ),
         # The conditions that change the trials' dynamics draw (sim.evaluation.suites.trial_dynamics).
         "dynamics": {

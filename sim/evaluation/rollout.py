@@ -59,14 +59,19 @@ def heading_hold_for(policy: Policy, gain: float, control_dt: float) -> HeadingH
     )
 
 
-def stand_hold_for(policy: Policy, after: float, env: Go1Env) -> StandHold | None:
+def stand_hold_config(after: float, **overrides) -> StandHoldConfig:
+    """The hold an evaluation runs after `after` s of stop goal: the robot's, with `overrides`
+    (a probe's other StandHoldConfig fields)."""
+    return StandHoldConfig(after=after, **overrides)
+
+
+def stand_hold_for(policy: Policy, after: float, env: Go1Env, **overrides) -> StandHold | None:
     """The robot's stand hold after `after` s of stop goal for `policy` (None when `after` is 0
     or the policy is an expert: experts stand on their own), as `robot_client` builds it."""
     if after == 0.0 or is_expert(policy):
         return None
-    return StandHold(
-        StandHoldConfig(after=after), StandPose.go1(env.config.kp), env.config.control_dt
-    )
+    config = stand_hold_config(after, **overrides)
+    return StandHold(config, StandPose.go1(env.config.kp), env.config.control_dt)
 
 
 def rollout(
