@@ -467,6 +467,7 @@ class RobotClient:
             plan_action=None if decision.plan_action is None else decision.plan_action.copy(),
             deadline_miss=miss,
             base_lin_vel=np.asarray(obs.base_lin_vel_body, dtype=np.float64).copy(),
+            foot_contacts=np.asarray(obs.foot_contacts, dtype=bool).copy(),
             fallen=bool(obs.fallen),
             lag_ms=lag * 1e3,
         )

@@ -34,6 +34,7 @@ class TickRecord:
     plan_action: np.ndarray | None  # the plan's row before blending
     deadline_miss: bool  # a request was due for this tick and no plan made for it had arrived
     base_lin_vel: np.ndarray  # (3,) m/s true, base frame
+    foot_contacts: np.ndarray  # (4,) bool, FR FL RR RL
     fallen: bool
     lag_ms: float  # how late the tick started (real time)
 

@@ -8,7 +8,9 @@ Each trial: a fresh `diffuseloco serve` and robot client, the goal set, `--kill-
 walking, SIGKILL, `--down` seconds with no server, a restart (which takes its own seconds to load
 and warm up: the robot sees the whole gap), then walking to `--duration`. Reported per trial:
 falls, ticks per mode, the longest run of fallback ticks, whether the robot was back in POLICY at
-the end. Trial i uses seed i and randomized dynamics (sim.randomization, as the eval suites do).
+the end, and the gait it walked before the kill and after it was back in POLICY (`--reentry-ticks`
+sets how many ticks SAFE's exit blends its last action into the plans: a blend into the hold's
+plans changed the four-gait policy's restart gait, docs/results.md). Trial i uses seed i and randomized dynamics (sim.randomization, as the eval suites do).
 The tests/reliability fault suite does the same with untrained checkpoints (where falls
 mean nothing); this is the figure a robot owner asks for.
 """
@@ -25,26 +27,62 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
 from robot_client.loop import RobotClient
+from robot_client.modes import SafetyConfig
 from server.process import ServerProcess, http_json
+from sim.evaluation.metrics import classify_gait
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "checkpoints" / "go1_walk.onnx"
+SETTLE_TICKS = 75  # 1.5 s of POLICY before a gait is read (restart_probe.py's settle)
+
+
+def longest_fallback_run(modes: list[str]) -> tuple[int, int] | None:
+    """[start, end) of the longest run of ticks outside POLICY after the first POLICY tick (the
+    outage; a lone late plan elsewhere is not it), None when there is none."""
+    best: tuple[int, int] | None = None
+    start = None
+    started = False
+    for i, mode in enumerate([*modes, "policy"]):
+        started = started or mode == "policy"
+        if not started:
+            continue
+        if mode != "policy" and start is None:
+            start = i
+        elif mode == "policy" and start is not None:
+            if best is None or i - start > best[1] - best[0]:
+                best = (start, i)
+            start = None
+    return best
 
 
 def longest_fallback(modes: list[str]) -> int:
     """Longest run of consecutive ticks outside POLICY, after the first POLICY tick."""
-    longest = run = 0
-    started = False
-    for mode in modes:
-        started = started or mode == "policy"
-        if not started:
-            continue
-        run = 0 if mode == "policy" else run + 1
-        longest = max(longest, run)
-    return longest
+    run = longest_fallback_run(modes)
+    return 0 if run is None else run[1] - run[0]
+
+
+def gaits_around_fallback(
+    modes: list[str], contacts: np.ndarray, settle_ticks: int = SETTLE_TICKS
+) -> tuple[str | None, str | None]:
+    """The gait walked before the longest fallback and after it, each read from `settle_ticks`
+    after POLICY took over (contacts: (T, 4) bool); None where no such ticks are."""
+    if "policy" not in modes:
+        return None, None
+    first = modes.index("policy")
+    run = longest_fallback_run(modes)
+    before = contacts[first + settle_ticks : len(modes) if run is None else run[0]]
+    after = (
+        contacts[:0] if run is None or run[1] >= len(modes) else contacts[run[1] + settle_ticks :]
+    )
+    return (
+        classify_gait(before) if len(before) else None,
+        classify_gait(after) if len(after) else None,
+    )
 
 
 def one_trial(
@@ -63,6 +101,7 @@ def one_trial(
         reply_timeout=0.5,
         seed=seed,
         randomize=not args.nominal,
+        safety=SafetyConfig(reentry_ticks=args.reentry_ticks),
     )
     result: dict[str, Any] = {}
     try:
@@ -86,6 +125,8 @@ def one_trial(
         server.stop()
     summary = result["s"]
     modes = [r.mode for r in summary.records]
+    contacts = np.array([r.foot_contacts for r in summary.records], dtype=bool).reshape(-1, 4)
+    gait_before, gait_after = gaits_around_fallback(modes, contacts)
     return {
         "vx": vx,
         "seed": seed,
@@ -95,6 +136,8 @@ def one_trial(
         "back_in_policy": bool(modes) and modes[-1] == "policy",
         "restart_s": round(restart_s, 2),
         "distance_m": round(summary.distance_m, 2),
+        "gait_before": gait_before,
+        "gait_after": gait_after,
     }
 
 
@@ -108,6 +151,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=14.0, help="s of robot time per trial")
     parser.add_argument("--kill-at", type=float, default=5.0, help="s of walking before SIGKILL")
     parser.add_argument("--down", type=float, default=1.0, help="s before the restart begins")
+    parser.add_argument(
+        "--reentry-ticks",
+        type=int,
+        default=SafetyConfig().reentry_ticks,
+        help="ticks SAFE's exit blends its last action into the plans (robot_client.modes)",
+    )
     parser.add_argument(
         "--nominal",
         action="store_true",
@@ -124,7 +173,8 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"vx {vx:.1f} trial {i}: falls {row['falls']}, modes {row['mode_ticks']}, "
                 f"longest fallback {row['longest_fallback_ticks']} ticks, restart "
-                f"{row['restart_s']} s, back in policy {row['back_in_policy']}",
+                f"{row['restart_s']} s, back in policy {row['back_in_policy']}, gait "
+                f"{row['gait_before']} -> {row['gait_after']}",
                 flush=True,
             )
     out = {"config": {k: str(v) for k, v in vars(args).items()}, "trials": trials}
