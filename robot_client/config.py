@@ -49,7 +49,10 @@ class RobotClientConfig:
     # rad/s per rad: the heading hold between the goal and the policy (sim.heading_hold); 0 = off.
     heading_gain: float = 0.0
     # s of unbroken stop goal after which the robot holds its stand itself (sim.stand_hold); 0 = off.
-    stand_after: float = 0.0
+    # On by default: told to stand 20 s or to stop 8 s, the shipped DDPMs alone fell in 8 of 180
+    # (go1_walk) and 27 of 90 (go1_multiskill) trials, with the hold after 1 s in 0 and 1 of 90
+    # (docs/results.md, "The stand hold"). The evaluation's default stays off: it measures the policy.
+    stand_after: float = 1.0
 
     def __post_init__(self) -> None:
         validate_id(self.robot_id)
@@ -133,7 +136,7 @@ class RobotSettings(ZenohSettings):
     stand_after: float = Field(
         _DEFAULT.stand_after,
         description="s of unbroken stop goal after which the robot holds its stand pose itself "
-        "(sim.stand_hold) until a moving goal arrives, e.g. 1; 0 leaves standing to the policy",
+        "(sim.stand_hold) until a moving goal arrives (default 1); 0 leaves standing to the policy",
     )
     json_out: str = Field(
         "", description="write the run summary JSON here", json_schema_extra={"flag": "--json"}

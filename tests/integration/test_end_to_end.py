@@ -27,6 +27,7 @@ def _robot_config(server, **overrides) -> RobotClientConfig:
         default_goal=(0.0, 0.0, float(meta["default_goal"]["height"])),
         startup_wait=30.0,
         reply_timeout=10.0,
+        stand_after=0.0,  # the plans under the stop goal, not the robot's stand hold
     )
     fields.update(overrides)
     return RobotClientConfig(**fields)

@@ -24,6 +24,7 @@ KEYS = KeySpace()
 
 
 def robot_config(zenoh: ZenohConfig, **kwargs) -> RobotClientConfig:
+    kwargs.setdefault("stand_after", 0.0)  # these robots follow the plans under the stop goal
     return RobotClientConfig(robot_id="go1", zenoh=zenoh, startup_wait=5.0, **kwargs)
 
 

@@ -52,6 +52,7 @@ def _lockstep_config(zenoh_endpoint: str, history: int) -> RobotClientConfig:
         history=history,
         startup_wait=5.0,
         reply_timeout=2.0,
+        stand_after=0.0,  # the plans under the stop goal, not the robot's stand hold
     )
 
 

@@ -163,7 +163,8 @@ def test_robot_and_eval_settings_carry_it_and_refuse_bad_values(monkeypatch) -> 
     monkeypatch.setenv("DIFFUSELOCO_STAND_AFTER", "1.5")
     assert RobotSettings().client_config().stand_after == 1.5
     monkeypatch.delenv("DIFFUSELOCO_STAND_AFTER")
-    assert RobotSettings().client_config().stand_after == 0.0
+    assert RobotSettings().client_config().stand_after == 1.0  # the robot's default: on
+    assert EvalSettings(policy="expert:trot").stand_after == 0.0  # the evaluation: policy alone
     for bad in (-1.0, 61.0, math.nan):
         with pytest.raises(ValidationError, match="stand_after"):
             RobotSettings(stand_after=bad)

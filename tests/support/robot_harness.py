@@ -63,6 +63,7 @@ class InstrumentedRobot:
             "history": 8,
             "startup_wait": 30.0,
             "reset_on_fall": True,
+            "stand_after": 0.0,  # follow the plans under the stop goal, not the robot's stand hold
         }
         values.update(overrides)
         self.client = RobotClient(RobotClientConfig(**values))

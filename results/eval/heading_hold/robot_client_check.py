@@ -58,6 +58,7 @@ def main() -> None:
                     randomize=not args.model,
                     episode_ticks=ticks,
                     heading_gain=gain,
+                    stand_after=0.0,  # as run: before the stand hold was the robot's default
                     publish=False,
                 )
                 with RobotClient(config, env=Go1Env(env_config)) as client:
