@@ -7,10 +7,12 @@ server SIGKILLed mid-walk and restarted on the same checkpoint directory, N tria
 Each trial: a fresh `diffuseloco serve` and robot client, the goal set, `--kill-at` seconds of
 walking, SIGKILL, `--down` seconds with no server, a restart (which takes its own seconds to load
 and warm up: the robot sees the whole gap), then walking to `--duration`. Reported per trial:
-falls, ticks per mode, the longest run of fallback ticks, whether the robot was back in POLICY at
-the end, and the gait it walked before the kill and after it was back in POLICY (`--reentry-ticks`
-sets how many ticks SAFE's exit blends its last action into the plans: a blend into the hold's
-plans changed the four-gait policy's restart gait, docs/results.md). Trial i uses seed i and randomized dynamics (sim.randomization, as the eval suites do).
+falls and their times, ticks per mode, the longest run of fallback ticks and when it was, whether
+the robot was back in POLICY at the end, and the gait it walked before the kill and after it was
+back in POLICY. `--reentry-ticks` sets how many ticks SAFE's exit blends its last action into the
+plans (the stand hold's blend changed the four-gait policy's restart gait, docs/results.md).
+Trial i uses seed `--first-seed` + i and randomized dynamics (sim.randomization, as the eval
+suites do).
 The tests/reliability fault suite does the same with untrained checkpoints (where falls
 mean nothing); this is the figure a robot owner asks for.
 """
@@ -33,6 +35,7 @@ from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
 from robot_client.loop import RobotClient
 from robot_client.modes import SafetyConfig
+from robot_client.records import TickRecord
 from server.process import ServerProcess, http_json
 from sim.evaluation.metrics import classify_gait
 
@@ -64,6 +67,12 @@ def longest_fallback(modes: list[str]) -> int:
     """Longest run of consecutive ticks outside POLICY, after the first POLICY tick."""
     run = longest_fallback_run(modes)
     return 0 if run is None else run[1] - run[0]
+
+
+def fall_ticks(records: list[TickRecord]) -> list[int]:
+    """Run ticks of the falls: a fall ends its episode (the client resets on a fall, and these runs
+    set no episode length), so each is the last tick recorded in an episode that has a successor."""
+    return [a.index for a, b in zip(records, records[1:], strict=False) if b.episode != a.episode]
 
 
 def gaits_around_fallback(
@@ -127,6 +136,7 @@ def one_trial(
     modes = [r.mode for r in summary.records]
     contacts = np.array([r.foot_contacts for r in summary.records], dtype=bool).reshape(-1, 4)
     gait_before, gait_after = gaits_around_fallback(modes, contacts)
+    run = longest_fallback_run(modes)
     return {
         "vx": vx,
         "seed": seed,
@@ -138,6 +148,9 @@ def one_trial(
         "distance_m": round(summary.distance_m, 2),
         "gait_before": gait_before,
         "gait_after": gait_after,
+        # s since the run's first tick; the kill came `kill_at` s of wall time after the goal
+        "fall_s": [round(i * config.control_dt, 2) for i in fall_ticks(summary.records)],
+        "fallback_s": None if run is None else [round(i * config.control_dt, 2) for i in run],
     }
 
 
@@ -151,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=14.0, help="s of robot time per trial")
     parser.add_argument("--kill-at", type=float, default=5.0, help="s of walking before SIGKILL")
     parser.add_argument("--down", type=float, default=1.0, help="s before the restart begins")
+    parser.add_argument("--first-seed", type=int, default=0, help="seed of each speed's trial 0")
     parser.add_argument(
         "--reentry-ticks",
         type=int,
@@ -160,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--nominal",
         action="store_true",
-        help="nominal dynamics (default: randomized per trial, seed = trial index)",
+        help="nominal dynamics (default: randomized per trial by its seed)",
     )
     parser.add_argument("--json", default="results/eval/fault_walk.json")
     args = parser.parse_args(argv)
@@ -168,10 +182,10 @@ def main(argv: list[str] | None = None) -> int:
     for vx in (float(v) for v in args.speeds.split(",") if v):
         for i in range(args.trials):
             with tempfile.TemporaryDirectory(prefix="fault-walk-") as work:
-                row = one_trial(args.checkpoint, vx, i, args, Path(work))
+                row = one_trial(args.checkpoint, vx, args.first_seed + i, args, Path(work))
             trials.append(row)
             print(
-                f"vx {vx:.1f} trial {i}: falls {row['falls']}, modes {row['mode_ticks']}, "
+                f"vx {vx:.1f} seed {row['seed']}: falls {row['falls']}, modes {row['mode_ticks']}, "
                 f"longest fallback {row['longest_fallback_ticks']} ticks, restart "
                 f"{row['restart_s']} s, back in policy {row['back_in_policy']}, gait "
                 f"{row['gait_before']} -> {row['gait_after']}",

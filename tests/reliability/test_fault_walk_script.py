@@ -5,7 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from scripts.fault_walk import gaits_around_fallback, longest_fallback, longest_fallback_run
+from scripts.fault_walk import (
+    fall_ticks,
+    gaits_around_fallback,
+    longest_fallback,
+    longest_fallback_run,
+)
 
 
 def test_longest_fallback_counts_after_the_first_policy_tick() -> None:
@@ -56,3 +61,12 @@ def test_a_late_plan_before_the_outage_does_not_split_the_walk() -> None:
     )
     assert longest_fallback_run(modes) == (210, 260)
     assert gaits_around_fallback(modes, contacts, settle_ticks=40) == ("trot", "pace")
+
+
+def test_fall_ticks_are_the_last_ticks_of_episodes_that_ended() -> None:
+    from types import SimpleNamespace
+
+    episodes = [0] * 5 + [1] * 3 + [2] * 4
+    records = [SimpleNamespace(index=i, episode=e) for i, e in enumerate(episodes)]
+    assert fall_ticks(records) == [4, 7]
+    assert fall_ticks(records[:5]) == [] and fall_ticks([]) == []
