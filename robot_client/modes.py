@@ -5,8 +5,10 @@
     SAFE         no plan covers this tick: joint targets move from the pose measured on entry to the
                  stand pose, with extra damping folded into the targets
 
-SAFE is left only for a fresh plan (row 0); re-entry then blends from the last safe action to the
-policy's over `reentry_ticks`, so a recovered link does not jerk the legs. An episode starts in SAFE
+SAFE is left only for a fresh plan (row 0); re-entry can blend from the last safe action to the
+policy's over `reentry_ticks` (default 0: the plan's own action, as the stand hold hands back; a
+5-tick blend made the four-gait policy pronk after 22 of 30 recoveries, docs/results.md,
+"Reliability"). An episode starts in SAFE
 (no plan can exist for tick 0): that start-up SAFE is not counted as a mode change, and leaving it is
 not blended, so lockstep evaluation applies the policy's actions unchanged from tick 1 on.
 """
@@ -26,9 +28,17 @@ from sim.stand_hold import StandPose, reentry_weight
 class SafetyConfig:
     """How the robot falls back and recovers."""
 
-    stand_blend_ticks: int = 25  # ticks from the entry pose to the stand pose (0.5 s at 50 Hz)
+    # Ticks from the entry pose to the stand pose (0.2 s at 50 Hz). Short, because the legs must
+    # plant before the body outruns them: killed under go1_walk at 0.7 m/s, the robot fell in SAFE
+    # in 1 of 20 trials with 10, 5 of 20 with 25 (the former default), 4 and 7 of 10 with 50 and 100
+    # (results/eval/fault_reentry/).
+    stand_blend_ticks: int = 10
     extra_damping: float = 1.0  # N·m·s/rad added to the PD damping in SAFE (folded into targets)
-    reentry_ticks: int = 5  # ticks to blend from the safe action to the policy's after recovery
+    # Ticks to blend from the safe action to the policy's after recovery. 0: the stand pose mixed
+    # into the first actions moves all four legs alike, and the policy's history then continues
+    # that: after server kills go1_multiskill pronked in 22 of 30 recoveries with 5 ticks and 2 of
+    # 30 with 0, with the same 2 falls (both in SAFE); go1_walk trotted after all 18 either way.
+    reentry_ticks: int = 0
 
     def __post_init__(self) -> None:
         if self.stand_blend_ticks < 1:

@@ -110,7 +110,9 @@ def one_trial(
         reply_timeout=0.5,
         seed=seed,
         randomize=not args.nominal,
-        safety=SafetyConfig(reentry_ticks=args.reentry_ticks),
+        safety=SafetyConfig(
+            stand_blend_ticks=args.stand_blend_ticks, reentry_ticks=args.reentry_ticks
+        ),
     )
     result: dict[str, Any] = {}
     try:
@@ -165,6 +167,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--kill-at", type=float, default=5.0, help="s of walking before SIGKILL")
     parser.add_argument("--down", type=float, default=1.0, help="s before the restart begins")
     parser.add_argument("--first-seed", type=int, default=0, help="seed of each speed's trial 0")
+    parser.add_argument(
+        "--stand-blend-ticks",
+        type=int,
+        default=SafetyConfig().stand_blend_ticks,
+        help="ticks SAFE takes from the pose it entered in to the stand pose (robot_client.modes)",
+    )
     parser.add_argument(
         "--reentry-ticks",
         type=int,

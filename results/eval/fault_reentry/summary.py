@@ -1,4 +1,6 @@
-"""Gait after the return to POLICY, falls and SAFE ticks, per file of run.sh.
+"""Falls (seed, s since the run began), SAFE ticks and the gait after the return to POLICY, per
+file of this folder's scripts. Files written before fault_walk.py recorded fall times give none
+(their ticks are in logs/: "fell at episode 0 tick T", T x 0.02 s).
 
     .venv/bin/python results/eval/fault_reentry/summary.py results/eval/fault_reentry/*.json
 """
@@ -16,9 +18,11 @@ def main() -> None:
         after = Counter(str(t["gait_after"]) for t in trials)
         before = Counter(str(t["gait_before"]) for t in trials)
         safe = [t["mode_ticks"].get("safe", 0) for t in trials]
+        falls = [(t["seed"], t["vx"], t.get("fall_s")) for t in trials if t["falls"]]
         print(
-            f"{path}: reentry {report['config']['reentry_ticks']}, {len(trials)} trials, "
-            f"falls {sum(t['falls'] for t in trials)}, back in POLICY "
+            f"{path}: reentry {report['config']['reentry_ticks']}, stand blend "
+            f"{report['config'].get('stand_blend_ticks', 25)}, {len(trials)} trials, "
+            f"falls {sum(t['falls'] for t in trials)} (seed, vx, s: {falls}), back in POLICY "
             f"{sum(t['back_in_policy'] for t in trials)}, SAFE ticks {min(safe)}-{max(safe)}; "
             f"gait before {dict(before.most_common())}, after {dict(after.most_common())}"
         )
