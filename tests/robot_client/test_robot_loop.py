@@ -9,6 +9,7 @@ from protocol.messages import RobotMode
 from protocol.session import ZenohConfig
 from robot_client.config import RobotClientConfig
 from robot_client.loop import RobotClient
+from robot_client.modes import SafetyConfig
 from robot_client.records import RunSummary
 from tests.support.scripted_policy import CODE_MOD, decode_codes
 
@@ -82,7 +83,10 @@ def test_real_time_faults_fall_back_and_recover(scripted_policy, zenoh_connector
 
 def test_lockstep_modes_are_exact(scripted_policy, zenoh_connector) -> None:
     scripted_policy(script=lambda req: "drop" if 5 <= req.tick <= 10 else "reply")
-    config = robot_config(zenoh_connector, lockstep=True, reply_timeout=2.0)
+    # A 5-tick exit blend (the default is none: the plan's own action from the first fresh plan).
+    config = robot_config(
+        zenoh_connector, lockstep=True, reply_timeout=2.0, safety=SafetyConfig(reentry_ticks=5)
+    )
     with RobotClient(config) as client:
         summary = client.run(ticks=20)
     letters = "".join(

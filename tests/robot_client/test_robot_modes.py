@@ -81,6 +81,18 @@ def test_reentry_blends_from_the_last_safe_action() -> None:
     np.testing.assert_allclose(actions[3], STAND + 0.4, rtol=1e-6)
 
 
+def test_by_default_the_first_fresh_plan_after_safe_is_applied_as_it_is() -> None:
+    m, buf = machine(), PlanBuffer()
+    buf.offer(plan(1, 1, offset=0.0), now_tick=1)
+    m.decide(buf.lookup(1), STAND, ZERO)
+    for _ in range(5):
+        m.decide(None, STAND + 0.1, ZERO)  # SAFE, entered away from the stand pose
+    buf.offer(plan(7, 7, offset=0.4), now_tick=7)
+    d = m.decide(buf.lookup(7), STAND, ZERO)
+    assert d.mode is RobotMode.POLICY and d.blend == 1.0
+    np.testing.assert_allclose(d.action, STAND + 0.4, rtol=1e-6)
+
+
 def test_startup_exit_is_not_blended() -> None:
     m, buf = machine(reentry_ticks=5), PlanBuffer()
     buf.offer(plan(1, 1, offset=0.3), now_tick=1)
