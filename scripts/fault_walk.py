@@ -76,18 +76,19 @@ def fall_ticks(records: list[TickRecord]) -> list[int]:
 
 
 def gaits_around_fallback(
-    modes: list[str], contacts: np.ndarray, settle_ticks: int = SETTLE_TICKS
+    modes: list[str],
+    contacts: np.ndarray,
+    run: tuple[int, int] | None,
+    settle_ticks: int = SETTLE_TICKS,
 ) -> tuple[str | None, str | None]:
-    """The gait walked before the longest fallback and after it, each read from `settle_ticks`
-    after POLICY took over (contacts: (T, 4) bool); None where no such ticks are."""
+    """The gait walked before the fallback `run` ([start, end), `longest_fallback_run`'s) and after
+    it, each read from `settle_ticks` after POLICY took over (contacts: (T, 4) bool); None where no
+    such ticks are."""
     if "policy" not in modes:
         return None, None
     first = modes.index("policy")
-    run = longest_fallback_run(modes)
     before = contacts[first + settle_ticks : len(modes) if run is None else run[0]]
-    after = (
-        contacts[:0] if run is None or run[1] >= len(modes) else contacts[run[1] + settle_ticks :]
-    )
+    after = contacts[run[1] + settle_ticks :] if run is not None else contacts[:0]
     return (
         classify_gait(before) if len(before) else None,
         classify_gait(after) if len(after) else None,
@@ -137,8 +138,8 @@ def one_trial(
     summary = result["s"]
     modes = [r.mode for r in summary.records]
     contacts = np.array([r.foot_contacts for r in summary.records], dtype=bool).reshape(-1, 4)
-    gait_before, gait_after = gaits_around_fallback(modes, contacts)
     run = longest_fallback_run(modes)
+    gait_before, gait_after = gaits_around_fallback(modes, contacts, run)
     return {
         "vx": vx,
         "seed": seed,

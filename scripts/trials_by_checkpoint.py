@@ -59,8 +59,7 @@ def tally(checkpoint_id: str, root: Path) -> tuple[Counter[str], Counter[str]]:
             run.get("seed"),
             run.get("model"),
             run.get("heading_gain"),
-            run.get("stand_after") or 0.0,  # files before the stand hold ran without it
-            json.dumps(_stand_hold(run), sort_keys=True),
+            json.dumps(_stand_hold(run), sort_keys=True),  # None: no hold (also before it existed)
             # Each trial's drawn dynamics tell apart runs on one seed (a --push run draws kicks, a
             # --friction run its friction), also in files older than the "dynamics" record.
             json.dumps(

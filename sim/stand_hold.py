@@ -13,14 +13,15 @@ in; when a moving goal arrives the hold lets go one tick later (the plan applied
 one asked for under the moving goal: the delayed-input timing) and applies the policy's actions
 from that tick on, as leaving SAFE at start-up does. A restart is then a walk off from a settled
 stand. Blending the hold's last target into the first actions instead (`reentry_ticks` > 0, as
-leaving SAFE after a lost link did until SAFE's exit was measured the same way) made the four-gait policy restart in pronk in 49 of 60
-restarts with 5 blended ticks, against 5 of 60 unblended (scripts/restart_probe.py,
-results/eval/stand_hold/restarts/); its first plans from a held stand are near pace or trot in 79 %
-of draws (results/eval/stand_hold/held_start_census.py), so the blend, not the still stand, made
-those restarts pronk.
+leaving SAFE after a lost link did until SAFE's exit was measured the same way) made the
+four-gait policy restart in pronk in 49 of 60 restarts with 5 blended ticks, against 5 of 60
+unblended (scripts/restart_probe.py, results/eval/stand_hold/restarts/); its first plans from a
+held stand are near pace or trot in 79 % of draws (results/eval/stand_hold/held_start_census.py),
+so the blend, not the still stand, made those restarts pronk.
 
-Off unless asked (`after` 0) here and in `diffuseloco eval`: every evaluation in docs/results.md is
-without it unless it says so. The robot client turns it on by default (RobotClientConfig.stand_after).
+Off unless asked (`after` 0) here and in `diffuseloco eval`: every evaluation in docs/results.md
+is without it unless it says so. The robot client turns it on by default
+(RobotClientConfig.stand_after).
 """
 
 from __future__ import annotations

@@ -6,6 +6,7 @@ diffuseloco eval --policy expert:trot --suite paper --trials 5 --json out.json
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import logging
 from pathlib import Path
@@ -285,8 +286,6 @@ def _write_json(
     args: EvalSettings, via: str, results: list[dict], served_info: dict | None = None
 ) -> None:
     """The `--json` file of an eval run (any suite)."""
-    import dataclasses
-
     from sim.evaluation.rollout import stand_hold_config
 
     if not args.json_out:

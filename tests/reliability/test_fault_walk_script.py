@@ -40,12 +40,19 @@ def test_gaits_around_fallback_reads_each_side_after_its_settle() -> None:
             _gait_contacts(PACE, 200),
         ]
     )
-    assert gaits_around_fallback(modes, contacts, settle_ticks=40) == ("trot", "pace")
+    assert gaits_around_fallback(modes, contacts, longest_fallback_run(modes), settle_ticks=40) == (
+        "trot",
+        "pace",
+    )
     # Never back in POLICY after the fallback: no gait after it.
-    assert gaits_around_fallback(modes[:260], contacts[:260], settle_ticks=40) == ("trot", None)
+    assert gaits_around_fallback(
+        modes[:260], contacts[:260], longest_fallback_run(modes[:260]), settle_ticks=40
+    ) == ("trot", None)
     # A settle longer than the walk after the fallback reads nothing there.
-    assert gaits_around_fallback(modes, contacts, settle_ticks=300) == (None, None)
-    assert gaits_around_fallback(["safe"] * 5, np.ones((5, 4), dtype=bool)) == (None, None)
+    assert gaits_around_fallback(
+        modes, contacts, longest_fallback_run(modes), settle_ticks=300
+    ) == (None, None)
+    assert gaits_around_fallback(["safe"] * 5, np.ones((5, 4), dtype=bool), None) == (None, None)
 
 
 def test_a_late_plan_before_the_outage_does_not_split_the_walk() -> None:
@@ -60,7 +67,10 @@ def test_a_late_plan_before_the_outage_does_not_split_the_walk() -> None:
         ]
     )
     assert longest_fallback_run(modes) == (210, 260)
-    assert gaits_around_fallback(modes, contacts, settle_ticks=40) == ("trot", "pace")
+    assert gaits_around_fallback(modes, contacts, longest_fallback_run(modes), settle_ticks=40) == (
+        "trot",
+        "pace",
+    )
 
 
 def test_fall_ticks_are_the_last_ticks_of_episodes_that_ended() -> None:
