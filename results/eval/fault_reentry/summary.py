@@ -11,6 +11,8 @@ from collections import Counter
 
 
 def main() -> None:
+    by_speed: Counter[float] = Counter()
+    falls_by_speed: Counter[float] = Counter()
     for path in sys.argv[1:]:
         with open(path) as f:
             report = json.load(f)
@@ -26,9 +28,15 @@ def main() -> None:
             f"{sum(t['back_in_policy'] for t in trials)}, SAFE ticks {min(safe)}-{max(safe)}; "
             f"gait before {dict(before.most_common())}, after {dict(after.most_common())}"
         )
+        for t in trials:
+            by_speed[t["vx"]] += 1
+            falls_by_speed[t["vx"]] += t["falls"]
         for vx in sorted({t["vx"] for t in trials}):
             row = Counter(str(t["gait_after"]) for t in trials if t["vx"] == vx)
             print(f"  vx {vx}: after {dict(row.most_common())}")
+
+    for vx in sorted(by_speed):
+        print(f"all files, vx {vx}: {falls_by_speed[vx]} falls in {by_speed[vx]} kills")
 
 
 if __name__ == "__main__":
