@@ -9,8 +9,11 @@
 # script holds its OUT.lock folder (an interrupted copy leaves one: delete it), so a copy started
 # with SKIP_TRAIN=1 shares the evaluations of a finished run on the second core.
 # Question 13 (multiskill_stands_rule.md) runs it on other data: DATA=go1_skills_stands NAME=stands.
-#   [SKIP_TRAIN=1] [DATA=go1_skills_instride] [NAME=instride] \
-#     bash results/eval/history/multiskill_instride.sh SEED START [PACE]
+# Question 14 (multiskill_d128_rule.md) on another network: CONFIG=walk (the preset), SAMPLES (the
+# budget, default 12 M, named in the tag in millions), RANKS=2 (both cores in one data-parallel run,
+# torchrun and gloo, 128 windows per rank so each optimizer step still sees 256).
+#   [SKIP_TRAIN=1] [DATA=go1_skills_instride] [NAME=instride] [CONFIG=small] [SAMPLES=12000000] \
+#     [RANKS=1] bash results/eval/history/multiskill_instride.sh SEED START [PACE]
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 export OMP_NUM_THREADS=1
@@ -20,13 +23,17 @@ seed=${1:?training seed}
 start=${2:?start copies}
 pace=${3:+--start-expert-repeats pace=$3}
 name=${NAME:-instride}
+samples=${SAMPLES:-12000000}
+ranks=${RANKS:-1}
 run=runs/multiskill_${name}_s$seed
-tag=multiskill_h16_12m_${name}_s$seed
+tag=multiskill_h16_$((samples / 1000000))m_${name}_s$seed
 onnx=$run/$tag.onnx
 if [[ ${SKIP_TRAIN:-0} != 1 ]]; then
-  $dl train --data data/${DATA:-go1_skills_instride}.zarr --out $run --samples 12000000 --config small \
-      --history 16 --lr 1e-3 --prediction sample --dropout 0 --start-ticks 3 --start-repeats $start \
-      $pace --batch-size 256 --num-threads 1 --seed $seed --no-progress
+  train=("$dl" train)
+  [[ $ranks == 1 ]] || train=(.venv/bin/torchrun --standalone --nproc_per_node "$ranks" -m diffuseloco_cli.main train)
+  "${train[@]}" --data data/${DATA:-go1_skills_instride}.zarr --out $run --samples $samples \
+      --config ${CONFIG:-small} --history 16 --lr 1e-3 --prediction sample --dropout 0 --start-ticks 3 \
+      --start-repeats $start $pace --batch-size $((256 / ranks)) --num-threads 1 --seed $seed --no-progress
   [ -f $onnx ] || $dl export $run --out $onnx
 fi
 source $r/claimed_eval.sh
