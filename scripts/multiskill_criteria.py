@@ -10,14 +10,21 @@ or, on a forward goal (vx > 0, no yaw), fewer than two gaits are each the domina
 above 15 %, or on a forward goal trot or pace leads fewer than 20 % of the trials. On another
 description (`--model`) only falls and E_v above 20 % count, as item 8 asks. Prints each miss and
 the totals.
+
+`--chance` reads the gait rule as a draw: if every trial of a forward goal picks its dominant gait
+independently with the shares pooled over the files, how many of that goal's cells would pass the
+rule by chance (exact multinomial), against how many did. A policy whose pooled shares meet the
+rule still misses some 10-trial cells; the printout says how many to expect.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from collections import Counter
+from collections import Counter, defaultdict
 from dataclasses import dataclass
+from itertools import product
+from math import factorial, prod
 from pathlib import Path
 
 from sim.evaluation.metrics import dominant_gait
@@ -48,6 +55,7 @@ class Tally:
     falls: int
     forward_leads: Counter  # dominant gait of each forward-goal trial on the Go1 description
     cell_leads: list[str]  # the same per forward cell
+    goal_cells: dict[str, list[Counter]]  # forward goal name -> each cell's leads, Go1 description
 
 
 def forward_leads(result: dict) -> Counter | None:
@@ -75,18 +83,38 @@ def cell_misses(result: dict, other_description: bool, targets: Targets = MULTIS
         if impure:
             reasons.append(f"{impure} under {targets.purity:.0%} in one gait")
     counts = forward_leads(result)
-    if counts is not None:
-        leading = {g for g, n in counts.items() if n >= GAIT_SHARE * len(trials)}
-        enough = (
-            len(leading) >= MIN_GAITS if targets.gaits is None else leading >= set(targets.gaits)
-        )
-        if not enough:
-            reasons.append("gaits " + _counts(counts))
+    if counts is not None and not gaits_meet(counts, len(trials), targets):
+        reasons.append("gaits " + _counts(counts))
     return reasons
+
+
+def gaits_meet(counts: Counter, trials: int, targets: Targets) -> bool:
+    """Whether one forward cell's dominant-gait counts meet the gait rule."""
+    leading = {g for g, n in counts.items() if n >= GAIT_SHARE * trials}
+    if targets.gaits is None:
+        return len(leading) >= MIN_GAITS
+    return leading >= set(targets.gaits)
+
+
+def pass_probability(shares: dict[str, float], trials: int, targets: Targets) -> float:
+    """P(a cell of `trials` independent trials meets the gait rule), each trial's dominant gait
+    drawn from `shares` (gait -> probability, summing to 1): exact, over every count vector."""
+    gaits = list(shares)
+    total = 0.0
+    for counts in product(range(trials + 1), repeat=len(gaits)):
+        if sum(counts) != trials:
+            continue
+        drawn = Counter(dict(zip(gaits, counts, strict=True)))
+        ways = factorial(trials) / prod(factorial(n) for n in counts)
+        p = ways * prod(shares[g] ** n for g, n in drawn.items())
+        if p and gaits_meet(drawn, trials, targets):
+            total += p
+    return total
 
 
 def tally(paths: list[Path], targets: Targets = MULTISKILL) -> Tally:
     cells, missed, trials, falls, leads, cell_leads = 0, [], 0, 0, Counter(), []
+    goal_cells: dict[str, list[Counter]] = defaultdict(list)
     for path in paths:
         run = json.loads(path.read_text())
         other_description = run.get("model") is not None
@@ -101,7 +129,24 @@ def tally(paths: list[Path], targets: Targets = MULTISKILL) -> Tally:
             if counts is not None:
                 leads.update(counts)
                 cell_leads.append(f"{path.stem} {result['name']}: {_counts(counts)}")
-    return Tally(cells, missed, trials, falls, leads, cell_leads)
+                goal_cells[result["name"]].append(counts)
+    return Tally(cells, missed, trials, falls, leads, cell_leads, dict(goal_cells))
+
+
+def chance_lines(result: Tally, targets: Targets) -> list[str]:
+    """Per forward goal: pooled leads, and cells passing the gait rule, expected against seen."""
+    lines = []
+    for name, cells in sorted(result.goal_cells.items()):
+        pooled = sum(cells, Counter())
+        n = pooled.total()
+        per_cell = round(n / len(cells))  # the suites run the same trial count in every cell
+        p = pass_probability({g: k / n for g, k in pooled.items()}, per_cell, targets)
+        seen = sum(gaits_meet(c, c.total(), targets) for c in cells)
+        lines.append(
+            f"{name}: pooled {_counts(pooled)} of {n}; a {per_cell}-trial cell passes the gait "
+            f"rule with p = {p:.2f}: {p * len(cells):.1f} of {len(cells)} cells expected, {seen} seen"
+        )
+    return lines
 
 
 def _counts(counts: Counter) -> str:
@@ -113,8 +158,12 @@ if __name__ == "__main__":
     parser.add_argument("json", nargs="+", type=Path)
     parser.add_argument("--walk", action="store_true", help="item 4's targets (trot and pace)")
     parser.add_argument("--leads", action="store_true", help="print each forward cell's leads")
+    parser.add_argument(
+        "--chance", action="store_true", help="cells expected to pass the gait rule by chance"
+    )
     args = parser.parse_args()
-    result = tally(args.json, WALK if args.walk else MULTISKILL)
+    targets = WALK if args.walk else MULTISKILL
+    result = tally(args.json, targets)
     if args.leads:
         print("\n".join(result.cell_leads))
     print("\n".join(result.missed))
@@ -124,3 +173,5 @@ if __name__ == "__main__":
     )
     total = result.forward_leads.total()
     print(f"dominant gait of the {total} forward-goal trials: {_counts(result.forward_leads)}")
+    if args.chance:
+        print("\n".join(chance_lines(result, targets)))

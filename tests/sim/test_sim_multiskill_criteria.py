@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from scripts.multiskill_criteria import cell_misses, tally
 
 
@@ -62,3 +64,35 @@ def test_tally_counts_the_dominant_gaits_of_forward_trials_on_the_go1(tmp_path: 
     result = tally([tmp_path / "go1.json", tmp_path / "other.json"])
     assert result.forward_leads == {"trot": 6, "pace": 4}
     assert result.cell_leads == ["go1 g: trot 6, pace 4"]
+
+
+def test_pass_probability_is_the_exact_binomial_chance_of_the_gait_rule() -> None:
+    from math import comb
+
+    from scripts.multiskill_criteria import MULTISKILL, WALK, pass_probability
+
+    # Trot and pace at even odds: the walk's rule fails only when one of them leads 0 or 1 of 10.
+    assert pass_probability({"trot": 0.5, "pace": 0.5}, 10, WALK) == pytest.approx(1 - 22 / 1024)
+    # A quarter pace: the cell misses when pace leads at most one trial (trot cannot fall that low).
+    p = 0.25
+    low = sum(comb(10, k) * p**k * (1 - p) ** (10 - k) for k in (0, 1))
+    high = sum(comb(10, k) * p**k * (1 - p) ** (10 - k) for k in (9, 10))
+    both = {"trot": 1 - p, "pace": p}
+    assert pass_probability(both, 10, MULTISKILL) == pytest.approx(1 - low - high)
+    assert pass_probability({"trot": 1.0}, 10, MULTISKILL) == 0.0
+    # The walk's rule names its gaits: trot and bound at even odds never pass it.
+    assert pass_probability({"trot": 0.5, "bound": 0.5}, 10, WALK) == 0.0
+
+
+def test_chance_lines_compare_expected_and_seen_passing_cells(tmp_path: Path) -> None:
+    from scripts.multiskill_criteria import WALK, chance_lines
+
+    even = _result([_trial("trot")] * 5 + [_trial("pace")] * 5)
+    lopsided = _result([_trial("trot")] * 9 + [_trial("pace")])
+    for name, cell in (("a", even), ("b", lopsided)):
+        (tmp_path / f"{name}.json").write_text(json.dumps({"model": None, "results": [cell]}))
+    lines = chance_lines(tally([tmp_path / "a.json", tmp_path / "b.json"], WALK), WALK)
+    assert lines == [
+        "g: pooled trot 14, pace 6 of 20; a 10-trial cell passes the gait rule with p = 0.85: "
+        "1.7 of 2 cells expected, 1 seen"
+    ]
