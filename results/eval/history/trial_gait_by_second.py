@@ -1,0 +1,56 @@
+"""Replay paper-suite trials of a checkpoint (per-trial noise keying, so the same draws as `eval`)
+and print each second's mean yaw rate, forward speed, stance share and how often foot pairs share
+their contact state (FL with RR: trot's diagonal; FL with RL: pace's lateral; FL with FR: bound).
+
+    .venv/bin/python results/eval/history/trial_gait_by_second.py checkpoints/go1_walk.onnx 3 \
+        turn_right_0.3 4 3
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from server.engine_policy import EnginePolicy
+from sim.evaluation.cli import make_env
+from sim.evaluation.rollout import rollout
+from sim.evaluation.suites import SUITES, trial_dynamics, trial_seed
+
+PAIRS = {"FL=RR": (0, 3), "FL=RL": (0, 2), "FL=FR": (0, 1)}  # contact columns FL, FR, RL, RR
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoint")
+    parser.add_argument("seed", type=int, help="the eval seed")
+    parser.add_argument("goal", help="a paper-suite goal name")
+    parser.add_argument("trials", type=int, nargs="+")
+    args = parser.parse_args()
+    env = make_env("")
+    policy = EnginePolicy.from_path(args.checkpoint)
+    gi = [g.name for g in SUITES["paper"]].index(args.goal)
+    goal = np.array(SUITES["paper"][gi].goal)
+    for k in args.trials:
+        dyn = trial_dynamics(args.seed, gi, k)
+        t = rollout(env, policy, goal, dyn, seed=trial_seed(args.seed, gi, k))
+        steady = t.time >= 3.0
+        print(
+            f"trial {k}: {t.duration:.2f} s, fell {t.fell}, after 3 s yaw rate "
+            f"{t.yaw_rate[steady].mean():+.3f} rad/s, vx {t.vx[steady].mean():.3f} m/s; "
+            f"friction {dyn.friction:.2f}, payload {dyn.payload:.2f} kg"
+        )
+        for s in range(int(t.duration)):
+            window = (t.time >= s) & (t.time < s + 1)
+            c = t.contacts[window]
+            pairs = " ".join(
+                f"{n} {np.mean(c[:, a] == c[:, b]):.2f}" for n, (a, b) in PAIRS.items()
+            )
+            print(
+                f"  {s:2d}-{s + 1:2d} s  yaw {t.yaw_rate[window].mean():+.3f}  "
+                f"vx {t.vx[window].mean():.2f}  stance {c.mean():.2f}  {pairs}"
+            )
+
+
+if __name__ == "__main__":
+    main()
