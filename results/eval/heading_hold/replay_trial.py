@@ -3,12 +3,12 @@
     .venv/bin/python results/eval/heading_hold/replay_trial.py \
         results/eval/heading_hold/go1_walk_variant_seed0.json forward_0.7 9 [--checkpoint ONNX]
 
-An in-process eval draws each call's noise from the call's sequence number, which counts every
-call of the run (one per tick, plus tick 0's bootstrap), so trial k's draws start after the calls of
-every trial before it; the JSON's trial durations give that count. Prints whether the trial falls,
-and when, with the hold off and on: a fall before the hold's settle time is the policy's own.
-Paper-suite and goal-schedule (`--suite transitions`) runs, in process; GOAL is a goal's or a
-schedule's name.
+Each trial's noise follows from its own seed (docs/results.md, "Sampling noise per trial": the
+policy's reset with the trial seed restarts its stream), so one trial replays alone; files written
+before that keying counted calls across the whole run and no longer replay draw for draw. Prints
+whether the trial falls, and when, with the hold off and on: a fall before the hold's settle time
+is the policy's own. Paper-suite and goal-schedule (`--suite transitions`) runs, in process; GOAL
+is a goal's or a schedule's name.
 """
 
 from __future__ import annotations
@@ -49,20 +49,14 @@ def main() -> None:
     gi = names.index(args.goal)
     env = make_env(run["model"] or "")
     control_dt = env.config.control_dt
-    earlier = [t for r in run["results"][:gi] for t in r["per_trial"]]
-    earlier += run["results"][gi]["per_trial"][: args.trial]
-    calls = sum(round(t["duration_s"] / control_dt) + 1 for t in earlier)  # + tick 0's bootstrap
     recorded = run["results"][gi]["per_trial"][args.trial]
-    print(
-        f"recorded: fell {recorded['fell']} at {recorded['duration_s']:.2f} s; {calls} calls before"
-    )
+    print(f"recorded: fell {recorded['fell']} at {recorded['duration_s']:.2f} s")
     path = args.checkpoint or run["policy"].removeprefix("checkpoint:")
     recorded_id = run.get("checkpoint_id")  # older files lack it: then the path is trusted
     if recorded_id and checkpoint_id_of(Path(path).read_bytes()) != recorded_id:
         raise SystemExit(f"{path} is not the checkpoint {recorded_id} that this run measured")
     for gain in (0.0, run.get("heading_gain") or 1.0):
-        policy = EnginePolicy.from_path(path)
-        policy.seq = calls  # the run's call count before this trial: the same noise draws
+        policy = EnginePolicy.from_path(path)  # rollout resets it with the trial's seed
         if run["suite"] == "paper":
             goal = np.array(SUITES["paper"][gi].goal)
             dyn = trial_dynamics(run["seed"], gi, args.trial)
