@@ -1,6 +1,6 @@
 """Replay paper-suite trials of a checkpoint (per-trial noise keying, so the same draws as `eval`)
-and print each second's mean yaw rate, forward speed, stance share and how often foot pairs share
-their contact state (FL with RR: trot's diagonal; FL with RL: pace's lateral; FL with FR: bound).
+and print each second's mean yaw rate, forward speed, stance share, and the eval's own gait label
+and per-gait scores for that window (`sim.evaluation.metrics.classify_gait` / `gait_scores`).
 
     .venv/bin/python results/eval/history/trial_gait_by_second.py checkpoints/go1_walk.onnx 3 \
         turn_right_0.3 4 3
@@ -14,10 +14,9 @@ import numpy as np
 
 from server.engine_policy import EnginePolicy
 from sim.evaluation.cli import make_env
+from sim.evaluation.metrics import classify_gait, gait_scores
 from sim.evaluation.rollout import rollout
 from sim.evaluation.suites import SUITES, trial_dynamics, trial_seed
-
-PAIRS = {"FL=RR": (0, 3), "FL=RL": (0, 2), "FL=FR": (0, 1)}  # contact columns FL, FR, RL, RR
 
 
 def main() -> None:
@@ -43,12 +42,11 @@ def main() -> None:
         for s in range(int(t.duration)):
             window = (t.time >= s) & (t.time < s + 1)
             c = t.contacts[window]
-            pairs = " ".join(
-                f"{n} {np.mean(c[:, a] == c[:, b]):.2f}" for n, (a, b) in PAIRS.items()
-            )
+            scores = " ".join(f"{g} {v:+.2f}" for g, v in gait_scores(c).items())
             print(
                 f"  {s:2d}-{s + 1:2d} s  yaw {t.yaw_rate[window].mean():+.3f}  "
-                f"vx {t.vx[window].mean():.2f}  stance {c.mean():.2f}  {pairs}"
+                f"vx {t.vx[window].mean():.2f}  stance {c.mean():.2f}  "
+                f"{classify_gait(c):5s}  {scores}"
             )
 
 
