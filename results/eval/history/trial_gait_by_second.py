@@ -34,9 +34,13 @@ def main() -> None:
         dyn = trial_dynamics(args.seed, gi, k)
         t = rollout(env, policy, goal, dyn, seed=trial_seed(args.seed, gi, k))
         steady = t.time >= 3.0
+        after = (  # a trial that falls within 3 s has no steady part to average
+            f"after 3 s yaw rate {t.yaw_rate[steady].mean():+.3f} rad/s, vx {t.vx[steady].mean():.3f} m/s"
+            if steady.any()
+            else "no steady part (ended before 3 s)"
+        )
         print(
-            f"trial {k}: {t.duration:.2f} s, fell {t.fell}, after 3 s yaw rate "
-            f"{t.yaw_rate[steady].mean():+.3f} rad/s, vx {t.vx[steady].mean():.3f} m/s; "
+            f"trial {k}: {t.duration:.2f} s, fell {t.fell}, {after}; "
             f"friction {dyn.friction:.2f}, payload {dyn.payload:.2f} kg"
         )
         for s in range(int(t.duration)):
