@@ -6,7 +6,10 @@ One row per checkpoint and case: stable trials, the worst goal's E_v, and the tw
 without the hold (the files the README's tables cite) and with it (`run.sh` in this folder; the
 h = 8 walking default's runs in go1_walk_h8/, the 6 M h = 16 file's in go1_walk_h16_6m/, the 12 M
 walk shipped until 2026-12-24 in go1_walk_v6n_12m/, the 16 M four-gait file's in
-go1_multiskill_h16_16m/).
+go1_multiskill_h16_16m/). `run.sh` runs the second description on eval seeds 0 and 1; go1_walk's
+eval seed 2 there was run alone: `diffuseloco eval --policy checkpoint:checkpoints/go1_walk.onnx --suite
+paper --trials 10 --seed 2 --heading-gain 1 --model sim/assets/go1_variant_damped_soft.xml --json
+results/eval/heading_hold/go1_walk_variant_seed2.json`.
 """
 
 from __future__ import annotations
@@ -32,6 +35,10 @@ RUNS = {
     ("go1_walk", "variant_seed1"): (
         "results/eval/go1_walk_variant10_seed1.json",
         f"{HERE}/go1_walk_variant_seed1.json",
+    ),
+    ("go1_walk", "variant_seed2"): (
+        "results/eval/history/walk_h16_12m_instride_even_s0_variant10_seed2.json",
+        f"{HERE}/go1_walk_variant_seed2.json",
     ),
     ("go1_walk_v6n_12m", "seed0"): (
         f"{V6N_12M}/go1_walk.json",
