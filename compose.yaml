@@ -141,7 +141,7 @@ services:
       <<: *zenoh-client
       DIFFUSELOCO_ROBOT_ID: ${DIFFUSELOCO_ROBOT_ID:-go1-0}
       # The robot's own loops (docs/results.md): heading hold gain and stand hold delay, 0 = off.
-      DIFFUSELOCO_HEADING_GAIN: ${DIFFUSELOCO_HEADING_GAIN:-0}
+      DIFFUSELOCO_HEADING_GAIN: ${DIFFUSELOCO_HEADING_GAIN:-1}
       DIFFUSELOCO_STAND_AFTER: ${DIFFUSELOCO_STAND_AFTER:-1}
       # The zenoh user named like the robot: it may publish and query only as that id.
       DIFFUSELOCO_ZENOH_CONFIG: ${DIFFUSELOCO_ROBOT_ZENOH_CONFIG:-/etc/diffuseloco/zenoh/generated/client-go1-0.json5}
@@ -157,7 +157,7 @@ services:
     environment:
       <<: *zenoh-client
       DIFFUSELOCO_ROBOT_ID: auto
-      DIFFUSELOCO_HEADING_GAIN: ${DIFFUSELOCO_HEADING_GAIN:-0}
+      DIFFUSELOCO_HEADING_GAIN: ${DIFFUSELOCO_HEADING_GAIN:-1}
       DIFFUSELOCO_STAND_AFTER: ${DIFFUSELOCO_STAND_AFTER:-1}
       # Hostname ids cannot be known in advance: the shared user `fleet` (make_acl.py --fleet)
       # may act as any robot id. Named robots with their own users are the stronger choice.

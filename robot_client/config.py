@@ -47,7 +47,11 @@ class RobotClientConfig:
     # Server ids whose replies count; empty: any server holding a liveliness token.
     trusted_servers: tuple[str, ...] = ()
     # rad/s per rad: the heading hold between the goal and the policy (sim.heading_hold); 0 = off.
-    heading_gain: float = 0.0
+    # On by default: alone, go1_walk turns 20.4-23.6 % off the goal on a second Go1 description;
+    # with the hold every goal of 300 trials is within 12.8 %, and with the stand hold too both
+    # DDPMs kept 45 of 45 goal schedules up (docs/results.md, "The heading hold"). The evaluation's
+    # default stays off: it measures the policy.
+    heading_gain: float = 1.0
     # s of unbroken stop goal after which the robot holds its stand itself (sim.stand_hold); 0 = off.
     # On by default: told to stand 20 s or to stop 8 s, the shipped DDPMs alone fell in 8 of 180
     # (go1_walk) and 27 of 90 (go1_multiskill) trials, with the hold after 1 s in 0 and 1 of 90
@@ -131,7 +135,7 @@ class RobotSettings(ZenohSettings):
     heading_gain: float = Field(
         _DEFAULT.heading_gain,
         description="rad/s per rad: hold the heading the goal's yaw rate asks for (integrated gyro, "
-        "sim.heading_hold), e.g. 1; 0 leaves the goal as set",
+        "sim.heading_hold) (default 1); 0 leaves the goal as set",
     )
     stand_after: float = Field(
         _DEFAULT.stand_after,

@@ -147,14 +147,14 @@ def test_robot_runs_real_time_as_go1_0(
 def test_the_robot_loops_reach_the_robots_from_the_env_file(
     compose: dict[str, Any], render_compose: Any, deploy: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """The heading hold (off unless .env sets it) and the stand hold (1 s unless .env sets it)
+    """The heading hold (gain 1 unless .env sets it) and the stand hold (1 s unless .env sets it)
     reach the robots from .env."""
     for service in ("robot", "fleet"):
         config = robot_config_of(compose, deploy, service, monkeypatch)
-        assert config.heading_gain == 0.0 and config.stand_after == 1.0
-        env = deploy.example_env(DIFFUSELOCO_HEADING_GAIN="1", DIFFUSELOCO_STAND_AFTER="1.5")
+        assert config.heading_gain == 1.0 and config.stand_after == 1.0
+        env = deploy.example_env(DIFFUSELOCO_HEADING_GAIN="0", DIFFUSELOCO_STAND_AFTER="1.5")
         config = robot_config_of(render_compose(env), deploy, service, monkeypatch)
-        assert config.heading_gain == 1.0 and config.stand_after == 1.5
+        assert config.heading_gain == 0.0 and config.stand_after == 1.5
         env = deploy.example_env(DIFFUSELOCO_STAND_AFTER="0")
         assert robot_config_of(render_compose(env), deploy, service, monkeypatch).stand_after == 0.0
 
