@@ -129,7 +129,8 @@ class EvalSettings(Settings):
 
     policy: str = Field(description="expert:NAME or another registered prefix (checkpoint:PATH)")
     suite: str = Field(
-        "paper", description="paper, smoke, or the goal schedules transitions or stands"
+        "paper",
+        description="paper, smoke, or the goal schedules transitions, stands or goal_changes",
     )
     # At most 100: trial_seed gives each goal 100 env seeds; more would rerun another trial's.
     trials: int = Field(5, ge=1, le=100, description="trials per goal (at most 100)")

@@ -71,6 +71,16 @@ def _stop_and_go(
     return GoalSchedule(name, (walk, stop) * cycles + (walk,))
 
 
+def _segments(
+    name: str, seconds: float, goals: tuple[tuple[float, float, float], ...]
+) -> GoalSchedule:
+    return GoalSchedule(name, tuple((seconds, goal) for goal in goals))
+
+
+_FWD_03, _FWD_05, _FWD_07 = ((vx, 0.0, DEFAULT_HEIGHT) for vx in (0.3, 0.5, 0.7))
+_LEFT, _RIGHT = ((0.3, yaw, DEFAULT_HEIGHT) for yaw in (0.3, -0.3))  # the paper's turns
+
+
 # Paper Fig. 5 and its appendix: gait transitions under changing goals.
 SCHEDULES: dict[str, tuple[GoalSchedule, ...]] = {
     "transitions": (
@@ -98,6 +108,19 @@ SCHEDULES: dict[str, tuple[GoalSchedule, ...]] = {
         GoalSchedule("stand_20", ((20.0, STOP_GOAL),)),
         _stop_and_go(cycles=2, stop_s=4.0, name="stop_4_and_go_0.5"),
         _stop_and_go(cycles=2, stop_s=8.0, name="stop_8_and_go_0.5"),
+    ),
+    # Goals that change every few seconds, as a user at the control page sets them: turn after
+    # turn with straights between (the heading hold's owed heading carries into each straight)
+    # and a joystick-like walk through every paper goal and a stop.
+    "goal_changes": (
+        _segments(
+            "turns_between_straights", 4.0, (_LEFT, _FWD_05, _RIGHT, _FWD_05, _LEFT, _FWD_03)
+        ),
+        _segments(
+            "joystick_3s",
+            3.0,
+            (_FWD_03, _FWD_07, _LEFT, _FWD_05, _RIGHT, STOP_GOAL, _FWD_05, _LEFT, _RIGHT, _FWD_07),
+        ),
     ),
 }
 

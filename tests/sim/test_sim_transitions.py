@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sim.evaluation.rollout import Trial
-from sim.evaluation.suites import SCHEDULES, GoalSchedule
+from sim.evaluation.suites import SCHEDULES, STOP_GOAL, SUITES, GoalSchedule
 from sim.evaluation.transitions import gait_switches, segment_metrics
 from sim.randomization import Dynamics
 
@@ -53,6 +53,21 @@ def test_the_stands_suite_holds_stands_longer_than_the_data_stops() -> None:
     # The data's stops last 1-3 s (sim.collect.CollectConfig.stop_time); these last 4 and 8.
     assert [d for d, g in stop4.segments if g[0] == 0.0] == [4.0, 4.0]
     assert [d for d, g in stop8.segments if g[0] == 0.0] == [8.0, 8.0]
+
+
+def test_the_goal_changes_suite_changes_the_goal_every_few_seconds() -> None:
+    turns, joystick = SCHEDULES["goal_changes"]
+    assert (turns.name, turns.duration, joystick.name, joystick.duration) == (
+        "turns_between_straights",
+        24.0,
+        "joystick_3s",
+        30.0,
+    )
+    yaw = [goal[1] for _, goal in turns.segments]
+    assert yaw == [0.3, 0.0, -0.3, 0.0, 0.3, 0.0]  # a straight after every turn, both ways
+    paper_goals = {g.goal for g in SUITES["paper"]}
+    assert {goal for _, goal in joystick.segments} == paper_goals | {STOP_GOAL}
+    assert all(d == 3.0 for d, _ in joystick.segments)
 
 
 def test_trot_stop_pace_counts_one_switch() -> None:
