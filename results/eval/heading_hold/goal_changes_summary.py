@@ -20,12 +20,16 @@ ROOT = Path(__file__).resolve().parent
 PATTERN = "{name}_goal_changes_heading{gain}_seed{seed}.json"
 
 
-def is_turn(segment: dict) -> bool:
-    return segment["goal"]["yaw_rate"] != 0.0
+def is_turn(vx: float, yaw_rate: float) -> bool:
+    return yaw_rate != 0.0
 
 
-def is_straight(segment: dict) -> bool:
-    return segment["goal"]["yaw_rate"] == 0.0 and segment["goal"]["vx"] != 0.0
+def is_straight(vx: float, yaw_rate: float) -> bool:
+    return yaw_rate == 0.0 and vx != 0.0
+
+
+def _goal(segment: dict) -> tuple[float, float]:
+    return segment["goal"]["vx"], segment["goal"]["yaw_rate"]
 
 
 def tally(runs: list[dict]) -> dict[str, float]:
@@ -41,11 +45,11 @@ def tally(runs: list[dict]) -> dict[str, float]:
                 for before, segment in zip([None, *segments], segments, strict=False):
                     if not segment["completed"] or segment["ev_pct"] is None:
                         continue
-                    if is_turn(segment):
+                    if is_turn(*_goal(segment)):
                         turn_ev.append(segment["ev_pct"])
-                    elif is_straight(segment):
+                    elif is_straight(*_goal(segment)):
                         straight_ev.append(segment["ev_pct"])
-                        if before is not None and is_turn(before):
+                        if before is not None and is_turn(*_goal(before)):
                             after_turn_yaw.append(abs(segment["mean_yaw_rate"]))
     return {
         "falls": falls,

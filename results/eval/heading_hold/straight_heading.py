@@ -12,6 +12,7 @@ after 1 s) and integrates the trunk's yaw rate over each straight after a turn: 
 from __future__ import annotations
 
 import numpy as np
+from goal_changes_summary import is_straight, is_turn  # this folder: one meaning of both
 
 from server.engine_policy import EnginePolicy
 from sim.evaluation.cli import make_env
@@ -26,7 +27,7 @@ def straight_headings(trial, schedule) -> list[tuple[float, float]]:
     out = []
     segments = list(zip(schedule.boundaries(), schedule.segments, strict=True))
     for ((start, end), (_, goal)), (_, (_, before)) in zip(segments[1:], segments, strict=False):
-        if goal[1] != 0.0 or goal[0] == 0.0 or before[1] == 0.0:
+        if not (is_straight(goal[0], goal[1]) and is_turn(before[0], before[1])):
             continue
         whole = (trial.time > start) & (trial.time <= end)
         early = whole & (trial.time <= start + SETTLE)
